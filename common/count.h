@@ -1,0 +1,56 @@
+/* count.h: the flop and work counters of the counting build (make ... COUNT=1).
+ *
+ * Code is annotated by hand, as the paper did: FLOPS(ADD, 3) says "three
+ * additions happen here". In a normal build every macro expands to nothing,
+ * so the annotations cost no time. In a counting build the counts go to the
+ * phase that is current (march, shade or setup), so that a lab can say
+ * "square roots *in the march* fall by 90%". */
+#ifndef COUNT_H
+#define COUNT_H
+
+#include <stdint.h>
+#include <stdio.h>
+
+enum flop_kind {
+    ADD,   /* additions and subtractions */
+    MUL,   /* multiplications */
+    FMA,   /* fused multiply-adds: two flops each in the total */
+    DIV,   /* divisions */
+    SQRT,  /* square roots */
+    CMP,   /* comparisons, min, max, clamp (per comparison) */
+    OTHER, /* abs, negation of a sign, conversions */
+    POW,   /* pow: 30 flops each in the total, as in the paper */
+    TAN,   /* tan: 30 flops each */
+    EXP,   /* exp: 30 flops each (the fog term) */
+    FLOP_KINDS
+};
+
+enum work_kind {
+    WORK_STEPS,       /* sphere-tracing steps, primary and shadow rays */
+    WORK_EXACT,       /* exact distance evaluations of one object */
+    WORK_BOUND,       /* enclosing-sphere (bound) evaluations of one object */
+    WORK_MVM,         /* matrix-vector products (a point or a direction) */
+    WORK_NORMALS,     /* normals computed */
+    WORK_KINDS
+};
+
+enum count_phase { PHASE_SETUP, PHASE_MARCH, PHASE_SHADE, PHASES };
+
+#ifdef COUNT_FLOPS
+extern uint64_t count_flops[PHASES][FLOP_KINDS];
+extern uint64_t count_work[WORK_KINDS];
+extern int count_phase_now;
+#define FLOPS(kind, n) (count_flops[count_phase_now][kind] += (uint64_t)(n))
+#define WORK(kind, n) (count_work[kind] += (uint64_t)(n))
+#define COUNT_PHASE(ph) (count_phase_now = (ph))
+#else
+#define FLOPS(kind, n) ((void)0)
+#define WORK(kind, n) ((void)0)
+#define COUNT_PHASE(ph) ((void)0)
+#endif
+
+/* Writes `, "flops": {...}, "work": {...}` (the tail of a JSON object) or
+ * nothing when counting is off; returns 1 if it wrote something. */
+int count_print_json(FILE *out);
+
+#endif

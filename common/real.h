@@ -1,0 +1,25 @@
+/* real.h: the scalar type of the renderer and type-generic maths.
+ *
+ * Every stage renders in single precision (`real` is float). A build with
+ * -DREAL_DOUBLE turns the whole renderer to double precision: the bench uses
+ * that build of stage 1 as its high-accuracy reference. <tgmath.h> makes
+ * sqrt(), fabs(), pow() ... pick the float or double version from their
+ * argument, so the same source serves both. */
+#ifndef REAL_H
+#define REAL_H
+
+#include <tgmath.h>
+
+#ifdef REAL_DOUBLE
+typedef double real;
+#define REAL_NAME "double"
+#else
+typedef float real;
+#define REAL_NAME "float"
+#endif
+
+static inline real real_min(real a, real b) { return a < b ? a : b; }
+static inline real real_max(real a, real b) { return a > b ? a : b; }
+static inline real real_clamp(real x, real lo, real hi) { return real_min(real_max(x, lo), hi); }
+
+#endif

@@ -1,0 +1,24 @@
+/* timing.h: wall-clock seconds and the CPU's time-stamp counter. */
+#ifndef TIMING_H
+#define TIMING_H
+
+#include <stdint.h>
+#include <time.h>
+
+static inline double seconds_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <x86intrin.h>
+/* Reference cycles of the time-stamp counter (constant rate, not core clock). */
+static inline uint64_t cycles_now(void) { return __rdtsc(); }
+#else
+/* No portable cycle counter: nanoseconds stand in for cycles. */
+static inline uint64_t cycles_now(void) { return (uint64_t)(seconds_now() * 1e9); }
+#endif
+
+#endif
