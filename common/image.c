@@ -40,7 +40,8 @@ void framebuffer_free(framebuffer *fb)
 unsigned char image_to_byte(real v)
 {
     real x = pow(EXPOSURE * v, GAMMA);
-    if (!(x > 0)) return 0; /* also NaN: comparisons with NaN are false */
+    if (!real_is_finite(x)) return 0; /* NaN or Inf: black, and counted by the driver */
+    if (!(x > 0)) return 0;
     if (x > 1) x = 1;
     return (unsigned char)(x * 255);
 }
@@ -99,7 +100,7 @@ static void pixel_bytes(const framebuffer *fb, aov_kind aov, size_t i, unsigned 
     real rgb[3] = {c.x, c.y, c.z};
     for (int k = 0; k < 3; k++) {
         real v = real_clamp(rgb[k], 0, 1);
-        out[k] = (unsigned char)(v == v ? v * 255 : 0);
+        out[k] = (unsigned char)(real_is_finite(v) ? v * 255 : 0);
     }
 }
 

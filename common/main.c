@@ -62,7 +62,7 @@ int main(int argc, char **argv)
     for (size_t i = 0; i < n; i++) {
         hits += fb.id[i] >= 0;
         steps += (unsigned long long)fb.steps[i];
-        nonfinite += !v3_is_finite(fb.color[i]) || !isfinite(fb.depth[i]) ||
+        nonfinite += !v3_is_finite(fb.color[i]) || !real_is_finite(fb.depth[i]) ||
                      !v3_is_finite(fb.normal[i]);
     }
     rc = 0;
@@ -76,7 +76,8 @@ int main(int argc, char **argv)
         printf(", \"objects\": %d, \"width\": %d, \"height\": %d, \"precision\": \"%s\", "
                "\"seconds\": %.6f, \"cycles\": %llu, \"hits\": %zu, \"primary_steps\": %llu, "
                "\"nonfinite\": %zu",
-               desc.object_count, opt.width, opt.height, REAL_NAME, t1 - t0, (unsigned long long)(c1 - c0), hits, steps, nonfinite);
+               desc.object_count, opt.width, opt.height, REAL_NAME, t1 - t0,
+               (unsigned long long)(c1 - c0), hits, steps, nonfinite);
         count_print_json(stdout);
         printf("}\n");
     }

@@ -13,6 +13,13 @@
 #ifndef HIT_EPS
 #define HIT_EPS 0.001f      /* a hit is distance <= HIT_EPS * t (relative threshold) */
 #endif
+/* The hit rule. Relative by default: the threshold grows with t like a pixel's
+ * footprint does. -DHIT_ABSOLUTE makes it a fixed HIT_EPS world units. */
+#ifdef HIT_ABSOLUTE
+#define HIT_THRESHOLD(t) ((real)HIT_EPS)
+#else
+#define HIT_THRESHOLD(t) (HIT_EPS * (t))
+#endif
 #ifndef MAX_STEPS
 #define MAX_STEPS 1024      /* step cap of one march; the published renderer had none */
 #endif

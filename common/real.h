@@ -8,6 +8,8 @@
 #ifndef REAL_H
 #define REAL_H
 
+#include <stdint.h>
+#include <string.h>
 #include <tgmath.h>
 
 #ifdef REAL_DOUBLE
@@ -21,5 +23,20 @@ typedef float real;
 static inline real real_min(real a, real b) { return a < b ? a : b; }
 static inline real real_max(real a, real b) { return a > b ? a : b; }
 static inline real real_clamp(real x, real lo, real hi) { return real_min(real_max(x, lo), hi); }
+
+/* Finite test on the bits: -ffast-math lets the compiler assume isfinite() is
+ * true and delete the check, but it cannot delete an integer comparison. */
+static inline int real_is_finite(real x)
+{
+#ifdef REAL_DOUBLE
+    uint64_t b;
+    memcpy(&b, &x, sizeof b);
+    return ((b >> 52) & 0x7ff) != 0x7ff;
+#else
+    uint32_t b;
+    memcpy(&b, &x, sizeof b);
+    return ((b >> 23) & 0xff) != 0xff;
+#endif
+}
 
 #endif

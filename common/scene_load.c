@@ -6,6 +6,7 @@
 #include <cjson/cJSON.h>
 #include <errno.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -46,6 +47,14 @@ static const char *type_name(const cJSON *j)
     return "an object";
 }
 
+/* Finite test on the bits of a double (survives -ffast-math, unlike isfinite). */
+static int double_is_finite(double v)
+{
+    uint64_t b;
+    memcpy(&b, &v, sizeof b);
+    return ((b >> 52) & 0x7ff) != 0x7ff;
+}
+
 /* Reads a finite number field that must lie in [lo, hi] (lo_open: (lo, hi]). */
 static int get_number(load_ctx *c, const cJSON *j, const char *field, double lo, int lo_open,
                       double hi, real *out)
@@ -54,7 +63,7 @@ static int get_number(load_ctx *c, const cJSON *j, const char *field, double lo,
         return fail(c, field, "expected a number, found %s", type_name(j));
     double v = j->valuedouble;
     real r = (real)v;
-    if (!isfinite(v) || !isfinite(r))
+    if (!double_is_finite(v) || !real_is_finite(r))
         return fail(c, field, "must be a finite number");
     if (lo_open ? !(v > lo) : !(v >= lo))
         return fail(c, field, "must be %s %g, found %g", lo_open ? ">" : ">=", lo, v);

@@ -86,7 +86,7 @@ static inline real v3_max_component(vec3 a)
 
 static inline int v3_is_finite(vec3 a)
 {
-    return isfinite(a.x) && isfinite(a.y) && isfinite(a.z);
+    return real_is_finite(a.x) && real_is_finite(a.y) && real_is_finite(a.z);
 }
 
 #endif

@@ -14,7 +14,7 @@ hit march_primary(const scene *s, ray r)
         WORK(WORK_STEPS, 1);
         FLOPS(MUL, 1);
         FLOPS(CMP, 2);
-        if (d <= HIT_EPS * t) return (hit){nearest, t, step};
+        if (d <= HIT_THRESHOLD(t)) return (hit){nearest, t, step};
         t += d;
         FLOPS(ADD, 1);
     }
@@ -33,7 +33,7 @@ real march_shadow(const scene *s, vec3 p, vec3 wi, real light_dist)
         FLOPS(CMP, 3);
         FLOPS(DIV, 1);
         FLOPS(ADD, 1);
-        if (d <= HIT_EPS * t) return 0;
+        if (d <= HIT_THRESHOLD(t)) return 0;
         res = real_min(res, SHADOW_K * d / t);
         t += d;
     }
