@@ -35,6 +35,18 @@ static inline vec3 mat3_apply(const mat3 *a, vec3 v)
               a->m[2][0] * v.x + a->m[2][1] * v.y + a->m[2][2] * v.z);
 }
 
+/* a^T * v: with a = R^T (world -> object), this takes object-space
+ * directions such as normals back to world space. */
+static inline vec3 mat3_apply_transposed(const mat3 *a, vec3 v)
+{
+    FLOPS(MUL, 3);
+    FLOPS(FMA, 6);
+    WORK(WORK_MVM, 1);
+    return v3(a->m[0][0] * v.x + a->m[1][0] * v.y + a->m[2][0] * v.z,
+              a->m[0][1] * v.x + a->m[1][1] * v.y + a->m[2][1] * v.z,
+              a->m[0][2] * v.x + a->m[1][2] * v.y + a->m[2][2] * v.z);
+}
+
 /* The affine product with a 4x4 matrix, w = 1 (the last row is 0 0 0 1). */
 static inline vec3 mat4_apply_point(const mat4 *a, vec3 p)
 {

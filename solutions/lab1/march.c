@@ -1,4 +1,4 @@
-/* march.c (stage 1): the sphere-tracing loops. Every step asks every shape
+/* march.c: the sphere-tracing loops. Every step asks every shape
  * for its exact distance, through scene_distance(). */
 #include "march.h"
 #include "params.h"

@@ -1,4 +1,4 @@
-/* march.h (stage 1): sphere tracing of primary and shadow rays. */
+/* march.h: sphere tracing of primary and shadow rays. */
 #ifndef MARCH_H
 #define MARCH_H
 

@@ -1,4 +1,4 @@
-/* render.c (stage 1): one primary ray per pixel, shaded where it hits. */
+/* render.c: one primary ray per pixel, shaded where it hits. */
 #include "shade.h"
 
 void render(const scene *s, const camera *cam, framebuffer *fb)

@@ -1,4 +1,4 @@
-/* scene.c (stage 1): scene_desc -> array of generic shapes. */
+/* scene.c: scene_desc -> array of generic shapes. */
 #include <stdlib.h>
 
 #include "sdf.h"

@@ -1,4 +1,4 @@
-/* scene.h (stage 1, baseline): the scene as an array of generic shapes.
+/* scene.h: the scene as an array of generic shapes.
  * Each shape carries a pointer to its kind's distance function, as an
  * object-oriented design would; the compiler cannot inline through it. */
 #ifndef SCENE_H

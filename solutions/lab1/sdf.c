@@ -1,4 +1,4 @@
-/* sdf.c (stage 1): the six exact distance functions and, for each kind, the
+/* sdf.c: the six exact distance functions and, for each kind, the
  * world-space wrapper that the shape's function pointer calls. */
 #include "sdf.h"
 

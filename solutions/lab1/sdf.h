@@ -1,4 +1,4 @@
-/* sdf.h (stage 1): distance functions.
+/* sdf.h: distance functions.
  *
  * Invariant of the sd_* family: each returns the EXACT signed Euclidean
  * distance from a point p in the shape's object space to its surface:

@@ -1,4 +1,4 @@
-/* shade.c (stage 1): numerical normals and the course's shading model. */
+/* shade.c: numerical normals and the course's shading model. */
 #include "params.h"
 #include "shade.h"
 

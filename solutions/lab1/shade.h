@@ -1,4 +1,4 @@
-/* shade.h (stage 1): normals and Phong shading with soft shadows and fog. */
+/* shade.h: normals and Phong shading with soft shadows and fog. */
 #ifndef SHADE_H
 #define SHADE_H
 
