@@ -6,7 +6,7 @@
 #include "sdf.h"
 
 /* Lowers *best to the nearest shape of one kind. `kind` is a constant at each
- * call site, so the switch in shape_distance() disappears after inlining. */
+ * call site, so the switch in shape_closer() disappears after inlining. */
 static inline void nearest_of_kind(const shape_list *l, shape_kind kind, vec3 p, real *best,
                                    int *nearest)
 {

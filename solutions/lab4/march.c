@@ -7,17 +7,18 @@
 #include "sdf.h"
 
 /* Lowers *best to the nearest shape of one kind. `kind` is a constant at each
- * call site, so the switch in shape_distance() disappears after inlining. */
-static inline void nearest_of_kind(const shape_list *l, shape_kind kind, vec3 p, real *best,
-                                   int *nearest)
+ * call site, so the switch in shape_closer() disappears after inlining. */
+static inline void nearest_of_kind(const shape_list *l, shape_kind kind, vec3 p_world,
+                                   real *best, int *nearest)
 {
     for (int i = 0; i < l->count; i++) {
         const shape *sh = &l->items[i];
+        vec3 p = to_object(sh, p_world);
         if (kind != KIND_PLANE) {
             /* early termination: if even the enclosing sphere is no nearer than
              * *best, the shape cannot be, and its exact distance is not needed */
             real reach = *best + sh->bound_radius;
-            real len2 = v3_length2(v3_sub(p, sh->position));
+            real len2 = v3_length2(p);
             WORK(WORK_BOUND, 1);
             FLOPS(ADD, 1);
             FLOPS(MUL, 1);
@@ -25,7 +26,7 @@ static inline void nearest_of_kind(const shape_list *l, shape_kind kind, vec3 p,
             if (!(reach > 0) || !(len2 < reach * reach)) continue;
         }
         WORK(WORK_EXACT, 1);
-        if (shape_closer(kind, sh, to_object(sh, p), best)) *nearest = sh->id;
+        if (shape_closer(kind, sh, p, best)) *nearest = sh->id;
     }
 }
 
