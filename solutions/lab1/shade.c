@@ -1,20 +1,12 @@
 /* shade.c: numerical normals and the course's shading model. */
+#include "normal_fd.h"
 #include "params.h"
 #include "shade.h"
 
-/* Central differences of the hit object's distance: six distance calls. */
+/* Stage 1 estimates normals numerically (common/normal_fd.c). */
 vec3 scene_normal(const scene *s, int index, vec3 p)
 {
-    const real h = NORMAL_DELTA;
-    vec3 g = v3(scene_object_distance(s, index, v3(p.x + h, p.y, p.z)) -
-                    scene_object_distance(s, index, v3(p.x - h, p.y, p.z)),
-                scene_object_distance(s, index, v3(p.x, p.y + h, p.z)) -
-                    scene_object_distance(s, index, v3(p.x, p.y - h, p.z)),
-                scene_object_distance(s, index, v3(p.x, p.y, p.z + h)) -
-                    scene_object_distance(s, index, v3(p.x, p.y, p.z - h)));
-    FLOPS(ADD, 9);
-    WORK(WORK_NORMALS, 1);
-    return v3_normalize(g);
+    return normal_by_differences(s, index, p);
 }
 
 vec3 shade(const scene *s, ray r, hit h, vec3 n)

@@ -1,6 +1,7 @@
 /* scene.c: scene_desc -> one array of shapes per kind. */
 #include <stdlib.h>
 
+#include "normal_fd.h"
 #include "sdf.h"
 
 const char stage_name[] = "lab2";
@@ -58,6 +59,9 @@ real scene_object_distance(const scene *s, int index, vec3 p)
 
 vec3 scene_normal(const scene *s, int index, vec3 p)
 {
+#if NORMALS_NUMERIC /* the accuracy study's knob: stage 1's normals */
+    return normal_by_differences(s, index, p);
+#endif
     const shape *sh = shape_of(s, index);
     WORK(WORK_NORMALS, 1);
     vec3 n = shape_normal(s->objects[index].kind, sh, to_object(sh, p));

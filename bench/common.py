@@ -1,0 +1,393 @@
+"""Shared helpers of the benchmark tools: stages, builds, renders, metrics, tables.
+
+Everything here is table-driven over the stages that exist: the Makefile's STAGES list,
+filtered to the folders solutions/labN that are present. A new stage appears in every tool
+as soon as its folder lands.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shlex
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:  # so that `python bench/x.py` finds the grader too
+    sys.path.insert(0, str(ROOT))
+
+BENCH_BUILD = ROOT / "build" / "bench"
+SCENES_DIR = ROOT / "scenes"
+GENERATED_SCENES = ROOT / "build" / "scenes"
+PAPER_SCENES = ROOT.parent / "shared" / "paper-scenes"
+
+SCALAR_PEAK = 4.0  # flops per cycle: two FMA ports, scalar (the paper's peak)
+AVX2_PEAK = 32.0  # flops per cycle: two FMA ports, eight float lanes
+FLOP_KINDS = ("add", "mul", "fma", "div", "sqrt", "cmp", "other", "pow", "tan", "exp")
+FLOP_WEIGHT = {"fma": 2, "pow": 30, "tan": 30, "exp": 30}  # the paper's weighting
+
+
+# ----------------------------------------------------------------------------- stages
+
+def makefile_stages(makefile: Path = ROOT / "Makefile") -> list[int]:
+    """The stage numbers of the Makefile's `STAGES := ...` line."""
+    text = makefile.read_text(encoding="utf-8")
+    match = re.search(r"^STAGES\s*:?=\s*(.*)$", text, re.MULTILINE)
+    if not match:
+        raise RuntimeError(f"{makefile}: no STAGES line")
+    return [int(tok) for tok in match.group(1).split()]
+
+
+def existing_stages(requested: Iterable[int | str] | None = None) -> list[int]:
+    """The stages to run: `requested` (or the Makefile's list) that have solutions/labN."""
+    wanted = [int(s) for s in requested] if requested else makefile_stages()
+    return [n for n in wanted if (ROOT / "solutions" / f"lab{n}").is_dir()]
+
+
+def parse_stages_arg(text: str | None) -> list[int]:
+    """'1 2 3' or '1,2,3' (from make's BENCH_STAGES) -> the existing ones among them."""
+    if not text or not text.strip():
+        return existing_stages()
+    return existing_stages(tok for tok in re.split(r"[\s,]+", text.strip()) if tok)
+
+
+def stage_sources(stage: int) -> list[Path]:
+    folder = ROOT / "solutions" / f"lab{stage}"
+    return sorted(folder.glob("*.[ch]")) + sorted((ROOT / "common").glob("*.[ch]"))
+
+
+def stage_uses_macro(stage: int, macro: str) -> bool:
+    """True when the macro name appears in the stage's sources or common/ (a knob exists)."""
+    pattern = re.compile(rf"\b{re.escape(macro)}\b")
+    return any(pattern.search(p.read_text(encoding="utf-8", errors="replace"))
+               for p in stage_sources(stage))
+
+
+def params_defaults(path: Path = ROOT / "common" / "params.h") -> dict[str, float]:
+    """The numeric #define defaults of common/params.h: {'HIT_EPS': 0.001, ...}."""
+    values: dict[str, float] = {}
+    for match in re.finditer(r"^#define\s+([A-Z_][A-Z0-9_]*)\s+\(?([-+0-9.eE]+)f?\)?",
+                             path.read_text(encoding="utf-8"), re.MULTILINE):
+        try:
+            values[match.group(1)] = float(match.group(2))
+        except ValueError:
+            pass
+    return values
+
+
+def footprint_eps(k: float, fov_deg: float, height: int) -> float:
+    """Relative HIT_EPS whose threshold is k pixel footprints: k * 2 tan(fov/2) / height.
+
+    A pixel at distance t covers 2 t tan(fov/2) / height world units, and the relative hit
+    rule's threshold is HIT_EPS * t, so the two grow alike.
+    """
+    return k * 2.0 * math.tan(math.radians(fov_deg) / 2.0) / height
+
+
+def scene_fov(scene: Path) -> float:
+    return float(json.loads(Path(scene).read_text(encoding="utf-8"))["camera"]["fov"])
+
+
+# ----------------------------------------------------------------------------- builds
+
+class BuildError(RuntimeError):
+    """A stage that does not build (missing, or it needs a CPU feature this one lacks)."""
+
+
+@dataclass(frozen=True)
+class Build:
+    """One build of one stage: its make variables and where its binary lands."""
+
+    stage: int
+    root: Path  # the BUILD root
+    extra_cflags: str = ""
+    count: bool = False
+    precision: str | None = None  # None (float) or "double"
+    cc: str | None = None
+    opt: str | None = None
+
+    @property
+    def binary(self) -> Path:
+        variant = ("-count" if self.count else "") + (
+            "-double" if self.precision == "double" else "")
+        return self.root / f"solution{self.stage}{variant}" / "render"
+
+    def make_args(self) -> list[str]:
+        args = [f"solution{self.stage}", f"BUILD={self.root}"]
+        if self.extra_cflags:
+            args.append(f"EXTRA_CFLAGS={self.extra_cflags}")
+        if self.count:
+            args.append("COUNT=1")
+        if self.precision:
+            args.append(f"PRECISION={self.precision}")
+        if self.cc:
+            args.append(f"CC={self.cc}")
+        if self.opt:
+            args.append(f"OPT={self.opt}")
+        return args
+
+
+_build_lock = threading.Lock()
+
+
+def build(b: Build, quiet: bool = True) -> Path:
+    """Run make for one build (up to date builds cost nothing); return the binary."""
+    cmd = ["make", "--no-print-directory", "-C", str(ROOT), *b.make_args()]
+    env = dict(os.environ)
+    env.pop("MAKEFLAGS", None)  # a make -j above us must not leak its jobserver here
+    env.pop("MFLAGS", None)
+    with _build_lock:
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+    if proc.returncode != 0 or not b.binary.exists():
+        tail = (proc.stdout + proc.stderr).strip().splitlines()[-5:]
+        raise BuildError(f"stage {b.stage} does not build ({' '.join(b.make_args())}): "
+                         + " | ".join(tail))
+    if not quiet:
+        print(f"built {b.binary.relative_to(ROOT)}")
+    return b.binary
+
+
+def stage_build_root(name: str = "stages") -> Path:
+    return BENCH_BUILD / name
+
+
+def reference_build(kind: str = "model", root: Path | None = None) -> Build:
+    """The high-accuracy reference builds of stage 1 (double precision, generous step cap).
+
+    model: the rendering model's own HIT_EPS, without float rounding or the step cap; what
+        a stage's picture should be. converged: HIT_EPS 1e-6 and NORMAL_DELTA 1e-6 as well,
+        the limit the hit threshold tends to; the error study measures against it.
+    """
+    base = root or BENCH_BUILD / "ref"
+    if kind == "model":
+        return Build(1, base / "model", extra_cflags="-DMAX_STEPS=100000", precision="double")
+    if kind == "converged":
+        return Build(1, base / "converged", precision="double",
+                     extra_cflags="-DHIT_EPS=1e-6 -DMAX_STEPS=100000 -DNORMAL_DELTA=1e-6")
+    raise ValueError(kind)
+
+
+# ----------------------------------------------------------------------------- renders
+
+class RenderError(RuntimeError):
+    pass
+
+
+def bench_cpu() -> str | None:
+    """The core timed runs are pinned to (BENCH_CPU, default 0; 'none' to not pin)."""
+    cpu = os.environ.get("BENCH_CPU", "0")
+    return None if cpu.lower() in ("", "none") else cpu
+
+
+def render(binary: Path, scene: Path, width: int, height: int, out: Path | None = None,
+           aov: str | None = None, pin: bool = False, timeout: float | None = None
+           ) -> dict[str, Any]:
+    """Run the renderer once; return its JSON line plus `wall` (seconds, whole process)."""
+    cmd = [str(binary), str(scene), "-W", str(width), "-H", str(height)]
+    if out is not None:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        cmd += ["-o", str(out)]
+    if aov:
+        cmd += ["--aov", aov]
+    cpu = bench_cpu() if pin else None
+    if cpu is not None:
+        cmd = ["taskset", "-c", cpu, *cmd]
+    start = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                              check=False)
+    except subprocess.TimeoutExpired:
+        raise RenderError(f"timed out after {timeout} s: {shlex.join(cmd)}") from None
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        raise RenderError(f"exit {proc.returncode}: {shlex.join(cmd)}: {proc.stderr.strip()}")
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    if len(lines) != 1:
+        raise RenderError(f"expected one JSON line from {shlex.join(cmd)}, got {proc.stdout!r}")
+    result = json.loads(lines[0])
+    result["wall"] = wall
+    return result
+
+
+def parallel_map(fn: Callable[[Any], Any], items: Sequence[Any], jobs: int) -> list[Any]:
+    """Map over items with `jobs` threads (for untimed work only: references, counts)."""
+    if jobs <= 1 or len(items) <= 1:
+        return [fn(item) for item in items]
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        return list(pool.map(fn, items))
+
+
+def default_jobs() -> int:
+    return max(1, min(os.cpu_count() or 1, int(os.environ.get("BENCH_JOBS", "2"))))
+
+
+@dataclass
+class Timing:
+    """Repeated timed runs of one render: the minimum and the spread."""
+
+    seconds: list[float] = field(default_factory=list)
+    cycles: list[int] = field(default_factory=list)
+    last: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def best(self) -> float:
+        return min(self.seconds)
+
+    @property
+    def best_cycles(self) -> int:
+        return self.cycles[self.seconds.index(self.best)]
+
+    @property
+    def spread_pct(self) -> float:
+        """(max - min) / min in percent: how noisy the repeats were."""
+        return 100.0 * (max(self.seconds) - self.best) / self.best if self.best > 0 else 0.0
+
+
+def repeats_for(first_seconds: float, quick: bool) -> int:
+    """How many runs a measurement gets, given how long the first one took."""
+    if quick:
+        return 2 if first_seconds < 10 else 1
+    if first_seconds < 2:
+        return 5
+    if first_seconds < 15:
+        return 3
+    return 2
+
+
+def timed(binary: Path, scene: Path, width: int, height: int, quick: bool,
+          out: Path | None = None, repeats: int | None = None,
+          timeout: float | None = None) -> Timing:
+    """Time a render pinned to one core; the first run also writes `out`."""
+    timing = Timing()
+    first = render(binary, scene, width, height, out=out, pin=True, timeout=timeout)
+    timing.seconds.append(first["seconds"])
+    timing.cycles.append(first["cycles"])
+    timing.last = first
+    n = repeats if repeats is not None else repeats_for(first["seconds"], quick)
+    for _ in range(n - 1):
+        r = render(binary, scene, width, height, pin=True, timeout=timeout)
+        timing.seconds.append(r["seconds"])
+        timing.cycles.append(r["cycles"])
+    return timing
+
+
+# ----------------------------------------------------------------------------- flops
+
+def flop_total(counts: dict[str, Any]) -> int:
+    """The paper's weighted total of one phase's (or all phases') counts."""
+    return int(sum(FLOP_WEIGHT.get(k, 1) * int(counts.get(k, 0)) for k in FLOP_KINDS))
+
+
+def flops_by_category(flops: dict[str, Any]) -> dict[str, int]:
+    """Weighted flops of each kind over all phases (FMA counted twice, as in Figure 4)."""
+    return {k: FLOP_WEIGHT.get(k, 1) * int(flops.get(k, 0)) for k in FLOP_KINDS}
+
+
+# ----------------------------------------------------------------------------- scenes
+
+def ensure_sweep_scenes(names: Iterable[str]) -> dict[str, Path]:
+    """Paths of sweep scenes by stem; generates build/scenes/ when one is missing there."""
+    names = list(names)
+    paths = {n: GENERATED_SCENES / f"{n}.json" for n in names}
+    if any(not p.exists() for p in paths.values()):
+        subprocess.run([sys.executable, str(SCENES_DIR / "generate.py"), "sweep", "--out-dir",
+                        str(GENERATED_SCENES)], check=True, capture_output=True)
+    missing = [str(p) for p in paths.values() if not p.exists()]
+    if missing:
+        raise FileNotFoundError(f"sweep scenes not generated: {missing}")
+    return paths
+
+
+def object_count(scene: Path) -> int:
+    return len(json.loads(Path(scene).read_text(encoding="utf-8"))["objects"])
+
+
+# ----------------------------------------------------------------------------- images
+
+def read_image_u8(path: Path):
+    """A PPM/PFM/PNG file as 8-bit RGB (PFM encoded the way the renderer would)."""
+    from grader import compare, imageio
+    img = imageio.read_image(path)
+    return img if img.dtype.name == "uint8" else compare.to_u8(img)
+
+
+def image_metrics(ref_path: Path, img_path: Path, with_flip: bool = True) -> dict[str, Any]:
+    """Pixel rule (percent over tolerance), PSNR and FLIP mean of img against ref."""
+    from grader import compare, imageio
+    ref = imageio.read_image(ref_path)
+    img = imageio.read_image(img_path)
+    c = compare.compare(ref, img, with_flip=with_flip)
+    return {
+        "pixels_over_tol_pct": None if c["bad_fraction"] is None else 100 * c["bad_fraction"],
+        "psnr_db": c["psnr"], "flip_mean": c["flip"], "passed": c["passed"],
+        "nonfinite_img": c["nonfinite"],
+    }
+
+
+def fmt(value: Any, digits: int = 3) -> str:
+    """A number for a table: '-' for None, 'inf' for infinity, else `digits` significant."""
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        if math.isinf(value):
+            return "inf"
+        if math.isnan(value):
+            return "nan"
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]], columns: Sequence[str]) -> Path:
+    """Rows as CSV with the given columns first and any other keys after them."""
+    import csv
+    import io
+    extra = sorted({k for r in rows for k in r} - set(columns))
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=[*columns, *extra], extrasaction="ignore",
+                            lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: ("" if v is None else v) for k, v in row.items()})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    from grader import imageio
+    imageio.atomic_write_bytes(path, buf.getvalue().encode("utf-8"))
+    return path
+
+
+def write_json(path: Path, data: Any) -> Path:
+    from grader import imageio
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(data, indent=2, default=_json_default, allow_nan=True) + "\n"
+    imageio.atomic_write_bytes(path, text.encode("utf-8"))
+    return path
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, Path):
+        return str(obj)
+    if hasattr(obj, "item"):
+        return obj.item()
+    raise TypeError(type(obj).__name__)
+
+
+def rel(path: Path) -> str:
+    """A path relative to the repository root when it is inside it."""
+    try:
+        return str(Path(path).resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
+def console():
+    """A rich console (colour when on a terminal, plain text in logs)."""
+    from rich.console import Console
+    return Console(highlight=False)
