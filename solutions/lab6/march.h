@@ -1,0 +1,44 @@
+/* march.h: sphere tracing of primary and shadow rays. */
+#ifndef MARCH_H
+#define MARCH_H
+
+#include "scene.h"
+
+typedef struct {
+    int id;    /* index of the object hit, -1 for a miss */
+    real t;    /* ray parameter of the hit, world units */
+    int steps; /* steps taken */
+} hit;
+
+/* One ray in the object spaces of all shapes of one kind, as a structure of
+ * arrays: origin[c][i] and dir[c][i] are coordinate c in the space of the
+ * scene's lanes[k] shape i (padding included). */
+typedef struct {
+    float *origin[3], *dir[3];
+    float *storage;
+} lane_rays;
+
+/* One ray seen from every shape. A point at t is origin + t * dir, with no
+ * matrix in the loop: rotation and translation preserve t. */
+typedef struct {
+    lane_rays of_kind[KIND_COUNT];
+} object_rays;
+
+int object_rays_init(object_rays *rays, const scene *s); /* 0, or -1 out of memory */
+void object_rays_free(object_rays *rays);
+
+/* Transform a world-space ray origin / direction into every shape's space:
+ * one matrix-vector product per shape, once per ray instead of once per step. */
+void object_rays_set_origin(object_rays *rays, const scene *s, vec3 origin);
+void object_rays_set_dir(object_rays *rays, const scene *s, vec3 dir);
+
+/* Marches the ray in `rays` from t = 0 until a distance <= HIT_EPS * t (a hit), t >= MAX_DISTANCE
+ * or MAX_STEPS steps (both misses). */
+hit march_primary(const scene *s, const object_rays *rays);
+
+/* Quilez's soft shadow towards a light at distance light_dist along unit wi:
+ * 0 when blocked, up to 1 when the light is in full view. `rays` is scratch space
+ * for the shadow ray. */
+real march_shadow(const scene *s, object_rays *rays, vec3 p, vec3 wi, real light_dist);
+
+#endif
