@@ -1,5 +1,7 @@
-/* vec.h: 3-vectors. Each operation reports its flops to the counting build,
- * so code written with these helpers is counted without extra annotations. */
+/* vec.h: 3-vectors, inline. Each operation reports its flops to the counting
+ * build, so code written with these helpers is counted without extra
+ * annotations. Being static inline in a header, every call compiles to the
+ * arithmetic itself. */
 #ifndef VEC_H
 #define VEC_H
 
