@@ -39,9 +39,14 @@ void object_rays_set_origin(object_rays *rays, const scene *s, vec3 origin)
 
 void object_rays_set_dir(object_rays *rays, const scene *s, vec3 dir)
 {
-    for (int k = 0; k < KIND_COUNT; k++)
-        for (int i = 0; i < s->of_kind[k].count; i++)
-            rays->of_kind[k][i].dir = mat3_apply(&s->of_kind[k].items[i].world_to_object, dir);
+    for (int k = 0; k < KIND_COUNT; k++) {
+        for (int i = 0; i < s->of_kind[k].count; i++) {
+            local_ray *r = &rays->of_kind[k][i];
+            r->dir = mat3_apply(&s->of_kind[k].items[i].world_to_object, dir);
+            r->closest_t = -v3_dot(r->origin, r->dir); /* dir has unit length */
+            r->closest_dist2 = v3_length2(v3_madd(r->origin, r->dir, r->closest_t));
+        }
+    }
 }
 
 /* Lowers *best to the nearest shape of one kind at ray parameter t. `kind` is a
@@ -51,19 +56,21 @@ static inline void nearest_of_kind(const shape_list *l, const local_ray *rays,
 {
     for (int i = 0; i < l->count; i++) {
         const shape *sh = &l->items[i];
-        vec3 p = v3_madd(rays[i].origin, rays[i].dir, t); /* object space */
+        const local_ray *r = &rays[i];
         if (kind != KIND_PLANE) {
             /* early termination: if even the enclosing sphere is no nearer than
              * *best, the shape cannot be, and its exact distance is not needed */
-            real reach = *best + sh->bound_radius;
-            real len2 = v3_length2(p);
+            real reach = *best + sh->bound_radius, dt = t - r->closest_t;
+            real len2 = r->closest_dist2 + dt * dt; /* squared distance from the centre */
             WORK(WORK_BOUND, 1);
-            FLOPS(ADD, 1);
+            FLOPS(ADD, 2);
+            FLOPS(FMA, 1);
             FLOPS(MUL, 1);
             FLOPS(CMP, 2);
             if (!(reach > 0) || !(len2 < reach * reach)) continue;
         }
         WORK(WORK_EXACT, 1);
+        vec3 p = v3_madd(r->origin, r->dir, t); /* object space */
         if (shape_closer(kind, sh, p, best)) *nearest = sh->id;
     }
 }
@@ -96,6 +103,7 @@ real scene_distance(const scene *s, vec3 p, int *nearest)
     *nearest = -1;
     if (object_rays_init(&rays, s)) return INFINITY;
     object_rays_set_origin(&rays, s, p);
+    object_rays_set_dir(&rays, s, v3(0, 0, 1)); /* any unit direction */
     real d = nearest_on_ray(s, &rays, 0, nearest);
     object_rays_free(&rays);
     return d;

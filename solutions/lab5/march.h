@@ -10,9 +10,15 @@ typedef struct {
     int steps; /* steps taken */
 } hit;
 
-/* A ray in the object space of one shape. */
+/* A ray in the object space of one shape, where the shape's centre is the
+ * origin. The ray passes it closest at t = closest_t, at squared distance
+ * closest_dist2, so the squared distance from the centre at any t is
+ * closest_dist2 + (t - closest_t)^2: two flops for the enclosing-sphere test,
+ * and, unlike expanding |origin + t dir|^2, a sum of two squares without
+ * cancellation. */
 typedef struct {
     vec3 origin, dir;
+    real closest_t, closest_dist2;
 } local_ray;
 
 /* One ray seen from every shape: of_kind[k][i] is in the space of the
@@ -26,7 +32,8 @@ int object_rays_init(object_rays *rays, const scene *s); /* 0, or -1 out of memo
 void object_rays_free(object_rays *rays);
 
 /* Transform a world-space ray origin / direction into every shape's space:
- * one matrix-vector product per shape, once per ray instead of once per step. */
+ * one matrix-vector product per shape, once per ray instead of once per step.
+ * Set the origin first: set_dir also finds the closest approach. */
 void object_rays_set_origin(object_rays *rays, const scene *s, vec3 origin);
 void object_rays_set_dir(object_rays *rays, const scene *s, vec3 dir);
 

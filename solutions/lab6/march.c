@@ -16,7 +16,7 @@ int object_rays_init(object_rays *rays, const scene *s)
     for (int k = 0; k < KIND_COUNT; k++) {
         size_t n = (size_t)(s->lanes[k].padded ? s->lanes[k].padded : LANES);
         lane_rays *r = &rays->of_kind[k];
-        r->storage = aligned_alloc(32, 6 * n * sizeof(float));
+        r->storage = aligned_alloc(32, 8 * n * sizeof(float));
         if (!r->storage) {
             object_rays_free(rays);
             return -1;
@@ -25,6 +25,8 @@ int object_rays_init(object_rays *rays, const scene *s)
             r->origin[c] = r->storage + c * n;
             r->dir[c] = r->storage + (3 + c) * n;
         }
+        r->closest_t = r->storage + 6 * n;
+        r->closest_dist2 = r->storage + 7 * n;
     }
     return 0;
 }
@@ -70,8 +72,22 @@ void object_rays_set_dir(object_rays *rays, const scene *s, vec3 dir)
 {
     for (int k = 0; k < KIND_COUNT; k++) {
         const shape_lanes *l = &s->lanes[k];
-        for (int i = 0; i < l->padded; i += LANES)
-            rotate8(l, i, f8_set(dir.x), f8_set(dir.y), f8_set(dir.z), rays->of_kind[k].dir);
+        lane_rays *r = &rays->of_kind[k];
+        for (int i = 0; i < l->padded; i += LANES) {
+            rotate8(l, i, f8_set(dir.x), f8_set(dir.y), f8_set(dir.z), r->dir);
+            f8 ox = f8_load(r->origin[0] + i), oy = f8_load(r->origin[1] + i);
+            f8 oz = f8_load(r->origin[2] + i), dx = f8_load(r->dir[0] + i);
+            f8 dy = f8_load(r->dir[1] + i), dz = f8_load(r->dir[2] + i);
+            f8 dot = _mm256_fmadd_ps(oz, dz, _mm256_fmadd_ps(oy, dy, _mm256_mul_ps(ox, dx)));
+            f8 tc = _mm256_sub_ps(_mm256_setzero_ps(), dot); /* dir has unit length */
+            f8 d2 = f8_length2(_mm256_fmadd_ps(dx, tc, ox), _mm256_fmadd_ps(dy, tc, oy),
+                               _mm256_fmadd_ps(dz, tc, oz));
+            _mm256_store_ps(r->closest_t + i, tc);
+            _mm256_store_ps(r->closest_dist2 + i, d2);
+            FLOPS8(MUL, 1);
+            FLOPS8(FMA, 5);
+            FLOPS8(OTHER, 1);
+        }
     }
 }
 
@@ -106,22 +122,25 @@ static inline void nearest_of_kind(const shape_lanes *l, const lane_rays *r, sha
 {
     f8 vt = f8_set(t), zero = _mm256_setzero_ps();
     for (int i = 0; i < l->padded; i += LANES) {
-        /* the point at t in each shape's space */
-        f8 x = _mm256_fmadd_ps(f8_load(r->dir[0] + i), vt, f8_load(r->origin[0] + i));
-        f8 y = _mm256_fmadd_ps(f8_load(r->dir[1] + i), vt, f8_load(r->origin[1] + i));
-        f8 z = _mm256_fmadd_ps(f8_load(r->dir[2] + i), vt, f8_load(r->origin[2] + i));
         /* early termination, lane by lane: a shape is a candidate only if its
          * enclosing sphere is nearer than *best */
+        f8 dt = _mm256_sub_ps(vt, f8_load(r->closest_t + i));
+        f8 len2 = _mm256_fmadd_ps(dt, dt, f8_load(r->closest_dist2 + i));
         f8 reach = _mm256_add_ps(f8_set(*best), f8_load(l->bound + i));
         f8 candidate = _mm256_and_ps(f8_lt(zero, reach),
-                                     f8_lt(f8_length2(x, y, z), _mm256_mul_ps(reach, reach)));
-        FLOPS8(FMA, 3);
-        FLOPS8(ADD, 1);
+                                     f8_lt(len2, _mm256_mul_ps(reach, reach)));
+        FLOPS8(FMA, 1);
+        FLOPS8(ADD, 2);
         FLOPS8(MUL, 1);
         FLOPS8(CMP, 2);
         WORK(WORK_BOUND, LANES);
         if (!_mm256_movemask_ps(candidate)) continue;
         WORK(WORK_EXACT, LANES);
+        /* the point at t in each shape's space */
+        f8 x = _mm256_fmadd_ps(f8_load(r->dir[0] + i), vt, f8_load(r->origin[0] + i));
+        f8 y = _mm256_fmadd_ps(f8_load(r->dir[1] + i), vt, f8_load(r->origin[1] + i));
+        f8 z = _mm256_fmadd_ps(f8_load(r->dir[2] + i), vt, f8_load(r->origin[2] + i));
+        FLOPS8(FMA, 3);
         f8 d = shape8_distance(kind, l, i, x, y, z);
         f8 closer = _mm256_and_ps(candidate, f8_lt(d, f8_set(*best)));
         FLOPS8(CMP, 1);
@@ -165,6 +184,7 @@ real scene_distance(const scene *s, vec3 p, int *nearest)
     *nearest = -1;
     if (object_rays_init(&rays, s)) return INFINITY;
     object_rays_set_origin(&rays, s, p);
+    object_rays_set_dir(&rays, s, v3(0, 0, 1)); /* any unit direction */
     real d = nearest_on_ray(s, &rays, 0, nearest);
     object_rays_free(&rays);
     return d;

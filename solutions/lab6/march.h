@@ -12,9 +12,13 @@ typedef struct {
 
 /* One ray in the object spaces of all shapes of one kind, as a structure of
  * arrays: origin[c][i] and dir[c][i] are coordinate c in the space of the
- * scene's lanes[k] shape i (padding included). */
+ * scene's lanes[k] shape i (padding included). The ray passes shape i's centre
+ * closest at t = closest_t[i], at squared distance closest_dist2[i], so the
+ * squared distance from the centre at any t is
+ * closest_dist2 + (t - closest_t)^2, a sum of squares without cancellation. */
 typedef struct {
     float *origin[3], *dir[3];
+    float *closest_t, *closest_dist2;
     float *storage;
 } lane_rays;
 
@@ -28,7 +32,8 @@ int object_rays_init(object_rays *rays, const scene *s); /* 0, or -1 out of memo
 void object_rays_free(object_rays *rays);
 
 /* Transform a world-space ray origin / direction into every shape's space:
- * one matrix-vector product per shape, once per ray instead of once per step. */
+ * one matrix-vector product per shape, once per ray instead of once per step.
+ * Set the origin first: set_dir also finds the closest approach. */
 void object_rays_set_origin(object_rays *rays, const scene *s, vec3 origin);
 void object_rays_set_dir(object_rays *rays, const scene *s, vec3 dir);
 
