@@ -68,7 +68,8 @@ $(BUILD)/$(1)$(VARIANT)/render: $(BUILD)/$(1)$(VARIANT)/flags.txt $$(wildcard $(
 		$(2)/*.h) $$(COMMON_SRC) $$(COMMON_HDR) common/main.c
 	@$$(call require_stage,$(2),$(3))
 	$$(CC) $$(BASE_CFLAGS) $$(VARIANT_CFLAGS) $$(STAGE_CFLAGS_$(3)) $$(EXTRA_CFLAGS) \
-		-I$(2) -Icommon -o $$@.tmp $$(wildcard $(2)/*.c) $$(COMMON_SRC) common/main.c $$(LIBS)
+		-DBUILD_NAME='"$(1)"' -I$(2) -Icommon -o $$@.tmp $$(wildcard $(2)/*.c) \
+		$$(COMMON_SRC) common/main.c $$(LIBS)
 	@mv $$@.tmp $$@
 	@echo "built $$@"
 endef

@@ -9,6 +9,10 @@
 #include "stage.h"
 #include "timing.h"
 
+#ifndef BUILD_NAME
+#define BUILD_NAME "render" /* the Makefile names each build: solution3, lab3, ... */
+#endif
+
 /* Writes s as a JSON string literal (file names may hold quotes). */
 static void print_json_string(FILE *out, const char *s)
 {
@@ -71,7 +75,7 @@ int main(int argc, char **argv)
         rc = 1;
     }
     if (rc == 0) {
-        printf("{\"stage\": \"%s\", \"scene\": ", stage_name);
+        printf("{\"stage\": \"%s\", \"scene\": ", BUILD_NAME);
         print_json_string(stdout, opt.scene_path);
         printf(", \"objects\": %d, \"width\": %d, \"height\": %d, \"precision\": \"%s\", "
                "\"seconds\": %.6f, \"cycles\": %llu, \"hits\": %zu, \"primary_steps\": %llu, "

@@ -65,7 +65,8 @@ static int get_number(load_ctx *c, const cJSON *j, const char *field, double lo,
     real r = (real)v;
     if (!double_is_finite(v) || !real_is_finite(r))
         return fail(c, field, "must be a finite number");
-    if (lo_open ? !(v > lo) : !(v >= lo))
+    /* an open bound holds for the float too: 1e-300 is not a radius > 0 once rounded */
+    if (lo_open ? !(v > lo && r > lo) : !(v >= lo))
         return fail(c, field, "must be %s %g, found %g", lo_open ? ">" : ">=", lo, v);
     if (!(v <= hi))
         return fail(c, field, "must be <= %g, found %g", hi, v);
@@ -163,9 +164,13 @@ static int load_params(load_ctx *c, const cJSON *j, const char *field, object_de
     case KIND_PLANE:
         snprintf(sub, sizeof sub, "%s.normal", field);
         if (get_vec3(c, FIELD(j, "normal"), sub, -HUGE_VAL, &o->p.plane.normal)) return -1;
-        if (!(v3_length(o->p.plane.normal) > (real)1e-12))
-            return fail(c, sub, "must not be the zero vector");
-        o->p.plane.normal = v3_normalize(o->p.plane.normal);
+        {
+            /* in double: the squared length of a float vector may overflow a float */
+            double nx = o->p.plane.normal.x, ny = o->p.plane.normal.y;
+            double nz = o->p.plane.normal.z, len = sqrt(nx * nx + ny * ny + nz * nz);
+            if (!(len > 1e-12)) return fail(c, sub, "must not be the zero vector");
+            o->p.plane.normal = v3((real)(nx / len), (real)(ny / len), (real)(nz / len));
+        }
         return NUMBER("displacement", -HUGE_VAL, 0, &o->p.plane.displacement);
     case KIND_SPHERE: return NUMBER("radius", 0, 1, &o->p.sphere.radius);
     case KIND_BOX:
@@ -226,6 +231,15 @@ int scene_parse(const char *name, const char *json, size_t len, scene_desc *out,
         size_t at = end && end >= json ? (size_t)(end - json) : 0;
         fail(&c, "JSON", "malformed or truncated JSON, or nesting deeper than %d, near byte %zu",
              CJSON_NESTING_LIMIT, at);
+        return -1;
+    }
+    /* cJSON stops after the first value; anything but white space after it is an error */
+    while (end < json + len && (*end == ' ' || *end == '\t' || *end == '\n' || *end == '\r'))
+        end++;
+    if (end < json + len) {
+        fail(&c, "JSON", "unexpected text after the top-level value, near byte %zu",
+             (size_t)(end - json));
+        cJSON_Delete(root);
         return -1;
     }
     int rc = -1;

@@ -11,8 +11,6 @@
 
 typedef struct scene scene;
 
-extern const char stage_name[]; /* e.g. "lab1" */
-
 /* Builds the stage's representation of a validated scene; NULL if out of memory. */
 scene *scene_build(const scene_desc *d);
 void scene_free(scene *s);

@@ -3,8 +3,6 @@
 
 #include "sdf.h"
 
-const char stage_name[] = "lab1";
-
 scene *scene_build(const scene_desc *d)
 {
     scene *s = calloc(1, sizeof *s);

@@ -4,8 +4,6 @@
 #include "normal_fd.h"
 #include "sdf.h"
 
-const char stage_name[] = "lab2";
-
 scene *scene_build(const scene_desc *d)
 {
     scene *s = calloc(1, sizeof *s);

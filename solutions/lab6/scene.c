@@ -4,8 +4,6 @@
 #include "normal_fd.h"
 #include "sdf.h"
 
-const char stage_name[] = "lab6";
-
 /* The parameters of a kind, flattened in shape_params order (at most four). */
 static int params_of(shape_kind kind, const shape_params *a, float out[4])
 {

@@ -1,0 +1,10 @@
+/* shade.h: normals and Phong shading with soft shadows and fog. */
+#ifndef SHADE_H
+#define SHADE_H
+
+#include "march.h"
+
+/* Outgoing radiance towards the camera from the hit h of ray r. */
+vec3 shade(const scene *s, ray r, hit h, vec3 normal);
+
+#endif

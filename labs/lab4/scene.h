@@ -1,0 +1,35 @@
+/* scene.h: shapes grouped by kind. Each kind's loop calls
+ * its distance function directly, so the compiler can inline it. */
+#ifndef SCENE_H
+#define SCENE_H
+
+#include "mat.h"
+#include "stage.h"
+
+typedef struct {
+    mat3 world_to_object; /* R^T: p_object = R^T * (p_world - position) */
+    vec3 position;        /* world space */
+    shape_params params;  /* object space */
+    // TODO(lab4): store the radius of a sphere about the shape's position that encloses it.
+    int id;               /* index in the scene file */
+} shape;
+
+typedef struct {
+    shape *items;
+    int count;
+} shape_list;
+
+struct scene {
+    shape_list of_kind[KIND_COUNT]; /* all shapes of one kind, in file order */
+    const object_desc *objects;     /* by file index: kind and material for shading */
+    int object_count;
+    const light_desc *lights;
+    int light_count;
+};
+
+static inline vec3 to_object(const shape *sh, vec3 p_world)
+{
+    return mat3_apply(&sh->world_to_object, v3_sub(p_world, sh->position));
+}
+
+#endif

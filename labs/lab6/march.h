@@ -1,0 +1,49 @@
+/* march.h: sphere tracing of primary and shadow rays. */
+#ifndef MARCH_H
+#define MARCH_H
+
+#include "scene.h"
+
+typedef struct {
+    int id;    /* index of the object hit, -1 for a miss */
+    real t;    /* ray parameter of the hit, world units */
+    int steps; /* steps taken */
+} hit;
+
+/* A ray in the object space of one shape, where the shape's centre is the
+ * origin. The ray passes it closest at t = closest_t, at squared distance
+ * closest_dist2, so the squared distance from the centre at any t is
+ * closest_dist2 + (t - closest_t)^2: two flops for the enclosing-sphere test,
+ * and, unlike expanding |origin + t dir|^2, a sum of two squares without
+ * cancellation. */
+typedef struct {
+    vec3 origin, dir;
+    real closest_t, closest_dist2;
+} local_ray;
+
+/* One ray seen from every shape: of_kind[k][i] is in the space of the
+ * scene's of_kind[k].items[i]. A point at t is then origin + t * dir, with no
+ * matrix in the loop: rotation and translation preserve t. */
+typedef struct {
+    local_ray *of_kind[KIND_COUNT];
+} object_rays;
+
+int object_rays_init(object_rays *rays, const scene *s); /* 0, or -1 out of memory */
+void object_rays_free(object_rays *rays);
+
+/* Transform a world-space ray origin / direction into every shape's space:
+ * one matrix-vector product per shape, once per ray instead of once per step.
+ * Set the origin first: set_dir also finds the closest approach. */
+void object_rays_set_origin(object_rays *rays, const scene *s, vec3 origin);
+void object_rays_set_dir(object_rays *rays, const scene *s, vec3 dir);
+
+/* Marches the ray in `rays` from t = 0 until a distance <= HIT_EPS * t (a hit), t >= MAX_DISTANCE
+ * or MAX_STEPS steps (both misses). */
+hit march_primary(const scene *s, const object_rays *rays);
+
+/* Quilez's soft shadow towards a light at distance light_dist along unit wi:
+ * 0 when blocked, up to 1 when the light is in full view. `rays` is scratch space
+ * for the shadow ray. */
+real march_shadow(const scene *s, object_rays *rays, vec3 p, vec3 wi, real light_dist);
+
+#endif
