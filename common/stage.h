@@ -19,7 +19,9 @@ void scene_free(scene *s);
 void render(const scene *s, const camera *cam, framebuffer *fb);
 
 /* The exact signed distance from p to the nearest object, and that object's
- * index in *nearest (-1 when the scene is empty; ties go to the lower index). */
+ * index in *nearest (-1 when the scene is empty). Ties between objects of one
+ * kind go to the lower index; between kinds, stage 1 picks the lower index and
+ * the stages that group shapes by kind the kind that comes first in shape_kind. */
 real scene_distance(const scene *s, vec3 p, int *nearest);
 
 /* The exact signed distance from p to object `index` alone. */

@@ -122,6 +122,18 @@ static inline real enclosing_radius(shape_kind kind, const shape_params *a)
  * made on squared distances and the square root is taken only for a new
  * minimum. p is in object space. */
 
+/* After the test on squares: the root itself, and the final comparison in distances,
+ * so that rounding in the squares can never let an equal distance win a tie. */
+static inline int lower_best(real d, real *best)
+{
+    FLOPS(SQRT, 1);
+    FLOPS(ADD, 1);
+    FLOPS(CMP, 1);
+    if (!(d < *best)) return 0;
+    *best = d;
+    return 1;
+}
+
 static inline int closer_plane(vec3 p, vec3 normal, real displacement, real *best)
 {
     real d = sd_plane(p, normal, displacement);
@@ -139,10 +151,7 @@ static inline int closer_sphere(vec3 p, real radius, real *best)
     FLOPS(MUL, 1);
     FLOPS(CMP, 2);
     if (!(reach > 0) || !(len2 < reach * reach)) return 0;
-    FLOPS(SQRT, 1);
-    FLOPS(ADD, 1);
-    *best = sqrt(len2) - radius;
-    return 1;
+    return lower_best(sqrt(len2) - radius, best);
 }
 
 static inline int closer_box(vec3 p, vec3 extents, real *best)
@@ -158,9 +167,7 @@ static inline int closer_box(vec3 p, vec3 extents, real *best)
     real out2 = v3_length2(v3_max(q, 0));
     FLOPS(MUL, 1);
     if (!(*best > 0) || !(out2 < *best * *best)) return 0;
-    FLOPS(SQRT, 1);
-    *best = sqrt(out2);
-    return 1;
+    return lower_best(sqrt(out2), best);
 }
 
 static inline int closer_torus(vec3 p, real r1, real r2, real *best)
@@ -173,10 +180,7 @@ static inline int closer_torus(vec3 p, real r1, real r2, real *best)
     FLOPS(ADD, 2);
     FLOPS(CMP, 2);
     if (!(reach > 0) || !(d2 < reach * reach)) return 0;
-    FLOPS(SQRT, 1);
-    FLOPS(ADD, 1);
-    *best = sqrt(d2) - r2;
-    return 1;
+    return lower_best(sqrt(d2) - r2, best);
 }
 
 static inline int closer_cone(vec3 p, real r1, real r2, real h, real *best)
@@ -199,9 +203,7 @@ static inline int closer_cone(vec3 p, real r1, real r2, real h, real *best)
     /* outside: d = sqrt(d2) < b <=> b > 0 and d2 < b^2;
      * inside:  d = -sqrt(d2) < b <=> b > 0 or d2 > b^2 */
     if (inside ? !(b > 0 || d2 > b * b) : !(b > 0 && d2 < b * b)) return 0;
-    FLOPS(SQRT, 1);
-    *best = inside ? -sqrt(d2) : sqrt(d2);
-    return 1;
+    return lower_best(inside ? -sqrt(d2) : sqrt(d2), best);
 }
 
 static inline int closer_octahedron(vec3 p, real s, real *best)
@@ -231,9 +233,7 @@ static inline int closer_octahedron(vec3 p, real s, real *best)
     FLOPS(MUL, 2);
     FLOPS(CMP, 3);
     if (!(*best > 0) || !(d2 < *best * *best)) return 0;
-    FLOPS(SQRT, 1);
-    *best = sqrt(d2);
-    return 1;
+    return lower_best(sqrt(d2), best);
 }
 
 /* Analytic normals: the normalised gradient of each sd_*, in object space.
