@@ -106,13 +106,12 @@ static inline f8 shape8_distance(shape_kind kind, const shape_lanes *l, int i, f
     }
 }
 
-/* The smallest of eight floats. */
-static inline float f8_min_lane(f8 v)
+/* The smallest of eight floats, in every lane. */
+static inline f8 f8_min_all(f8 v)
 {
-    __m128 m = _mm_min_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
-    m = _mm_min_ps(m, _mm_movehl_ps(m, m));
-    m = _mm_min_ss(m, _mm_shuffle_ps(m, m, 1));
-    return _mm_cvtss_f32(m);
+    v = _mm256_min_ps(v, _mm256_permute2f128_ps(v, v, 1)); /* swap the 128-bit halves */
+    v = _mm256_min_ps(v, _mm256_permute_ps(v, 0x4e));      /* swap pairs */
+    return _mm256_min_ps(v, _mm256_permute_ps(v, 0xb1));   /* swap neighbours */
 }
 
 /* Lowers *best to the nearest shape of one kind at ray parameter t, eight
@@ -121,14 +120,15 @@ static inline void nearest_of_kind(const shape_lanes *l, const lane_rays *r, sha
                                    float t, float *best, int *nearest)
 {
     f8 vt = f8_set(t), zero = _mm256_setzero_ps();
+    f8 vbest = f8_set(*best); /* the best so far, in every lane, kept in a register */
+    int id = *nearest;
     for (int i = 0; i < l->padded; i += LANES) {
         /* early termination, lane by lane: a shape is a candidate only if its
-         * enclosing sphere is nearer than *best */
+         * enclosing sphere is nearer than the best; reach <= 0 never is */
         f8 dt = _mm256_sub_ps(vt, f8_load(r->closest_t + i));
         f8 len2 = _mm256_fmadd_ps(dt, dt, f8_load(r->closest_dist2 + i));
-        f8 reach = _mm256_add_ps(f8_set(*best), f8_load(l->bound + i));
-        f8 candidate = _mm256_and_ps(f8_lt(zero, reach),
-                                     f8_lt(len2, _mm256_mul_ps(reach, reach)));
+        f8 reach = _mm256_max_ps(_mm256_add_ps(vbest, f8_load(l->bound + i)), zero);
+        f8 candidate = f8_lt(len2, _mm256_mul_ps(reach, reach));
         FLOPS8(FMA, 1);
         FLOPS8(ADD, 2);
         FLOPS8(MUL, 1);
@@ -142,18 +142,19 @@ static inline void nearest_of_kind(const shape_lanes *l, const lane_rays *r, sha
         f8 z = _mm256_fmadd_ps(f8_load(r->dir[2] + i), vt, f8_load(r->origin[2] + i));
         FLOPS8(FMA, 3);
         f8 d = shape8_distance(kind, l, i, x, y, z);
-        f8 closer = _mm256_and_ps(candidate, f8_lt(d, f8_set(*best)));
+        f8 closer = _mm256_and_ps(candidate, f8_lt(d, vbest));
         FLOPS8(CMP, 1);
         if (!_mm256_movemask_ps(closer)) continue;
         /* the nearest of the closer lanes; a tie goes to the lowest lane */
         f8 masked = f8_select(closer, d, f8_set(INFINITY));
-        float m = f8_min_lane(masked);
+        vbest = f8_min_all(masked);
         int lane = __builtin_ctz((unsigned)_mm256_movemask_ps(
-            _mm256_cmp_ps(masked, f8_set(m), _CMP_EQ_OQ)));
-        FLOPS(CMP, 4);
-        *best = m;
-        *nearest = l->id[i + lane];
+            _mm256_cmp_ps(masked, vbest, _CMP_EQ_OQ)));
+        FLOPS8(CMP, 4);
+        id = l->id[i + lane];
     }
+    *best = _mm256_cvtss_f32(vbest);
+    *nearest = id;
 }
 
 /* The nearest shape at parameter t of the ray in `rays`. */
