@@ -10,6 +10,11 @@ scene *scene_build(const scene_desc *d)
     if (!s) return NULL;
     int count[KIND_COUNT] = {0};
     for (int i = 0; i < d->object_count; i++) count[d->objects[i].kind]++;
+    s->slot = calloc((size_t)(d->object_count ? d->object_count : 1), sizeof(int));
+    if (!s->slot) {
+        free(s);
+        return NULL;
+    }
     for (int k = 0; k < KIND_COUNT; k++) {
         s->of_kind[k].items = calloc((size_t)(count[k] ? count[k] : 1), sizeof(shape));
         if (!s->of_kind[k].items) {
@@ -20,6 +25,7 @@ scene *scene_build(const scene_desc *d)
     for (int i = 0; i < d->object_count; i++) {
         const object_desc *o = &d->objects[i];
         shape_list *l = &s->of_kind[o->kind];
+        s->slot[i] = l->count;
         /* a plane is given in world space: its position and rotation are unused */
         int plane = o->kind == KIND_PLANE;
         mat3 w2o = mat3_transpose(mat3_rotation_deg(plane ? v3(0, 0, 0) : o->rotation));
@@ -36,17 +42,15 @@ scene *scene_build(const scene_desc *d)
 void scene_free(scene *s)
 {
     if (!s) return;
+    free(s->slot);
     for (int k = 0; k < KIND_COUNT; k++) free(s->of_kind[k].items);
     free(s);
 }
 
-/* The shape of file index `index`, found by its kind's list. */
+/* The shape of file index `index`. */
 static const shape *shape_of(const scene *s, int index)
 {
-    const shape_list *l = &s->of_kind[s->objects[index].kind];
-    for (int i = 0; i < l->count; i++)
-        if (l->items[i].id == index) return &l->items[i];
-    return NULL;
+    return &s->of_kind[s->objects[index].kind].items[s->slot[index]];
 }
 
 real scene_object_distance(const scene *s, int index, vec3 p)

@@ -22,6 +22,7 @@ typedef struct {
 struct scene {
     shape_list of_kind[KIND_COUNT]; /* all shapes of one kind, in file order */
     const object_desc *objects;     /* by file index: kind and material for shading */
+    int *slot;                      /* by file index: position in of_kind[kind] */
     int object_count;
     const light_desc *lights;
     int light_count;
