@@ -1,0 +1,100 @@
+# mk/slides.mk: the lecture slides. Included by the Makefile, whose variables it uses.
+#
+#   make slides          build/slides/*.html, one Marp deck per lab and one on the method
+#                        (index.html lists them); installs Marp with npm ci when needed
+#   make slides-check    opens every deck in headless Chromium (installed with apt-get when
+#                        missing), checks each slide, screenshots into build/slides/shots/
+#   make slides-test     the tests of the slide generator (pytest; no node, no browser)
+#   make slides-clean    removes build/slides
+#
+# Variables: SLIDES_NUMBERS=auto|bench|measure (auto: build/bench/results.csv when it is
+# newer than the sources, else measured here), SLIDES_SCENE, SLIDES_SIZE (of the measured
+# numbers), SLIDES_PICTURE (size of the pictures), SLIDES_ROUNDS (timed rounds),
+# SLIDES_CPU (core of the timed runs, 'none' to not pin), SLIDES_SHOTS (screenshots per
+# deck, 0 for every slide), CHROMIUM (the browser).
+
+SLIDES_OUT := $(BUILD)/slides
+SLIDES_NUMBERS ?= auto
+SLIDES_SCENE ?= scenes/mixed_50.json
+SLIDES_SIZE ?= 240x135
+SLIDES_PICTURE ?= 480x270
+SLIDES_ROUNDS ?= 5
+SLIDES_CPU ?=
+SLIDES_SHOTS ?= 3
+CHROMIUM ?= chromium
+
+SLIDES_PY = $(VENV)/bin/python
+SLIDES_NPM_STAMP := slides/node_modules/.npm-ci
+SLIDES_MARP := slides/node_modules/.bin/marp
+SLIDES_DECKS := $(basename $(notdir $(wildcard slides/decks/*.md)))
+
+# The stages with a solution, and those this machine can run (stage 6 needs AVX2).
+SLIDES_STAGES := $(foreach n,$(STAGES),$(if $(wildcard solutions/lab$(n)),$(n)))
+SLIDES_AVX2 := $(shell grep -qw avx2 /proc/cpuinfo 2>/dev/null && echo yes)
+SLIDES_RUN := $(foreach n,$(SLIDES_STAGES),$(if \
+	$(findstring avx2,$(STAGE_CFLAGS_$(n))),$(SLIDES_AVX2),yes):$(n))
+SLIDES_RUN := $(patsubst yes:%,%,$(filter yes:%,$(SLIDES_RUN)))
+
+# slides_need(COMMAND, PACKAGES): apt-get install PACKAGES (as root or through sudo) when
+# COMMAND is not on the PATH.
+slides_need = command -v $(1) >/dev/null 2>&1 || { \
+	echo "slides: $(1) is missing; installing $(2) with apt-get"; \
+	if [ "$$(id -u)" -eq 0 ]; then su=; elif command -v sudo >/dev/null 2>&1; then su=sudo; \
+	else echo "slides: run as root or install sudo to apt-get install $(2)"; exit 1; fi; \
+	$$su apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$su apt-get install -y -qq \
+	  --no-install-recommends $(2) >/dev/null || exit 1; \
+	command -v $(1) >/dev/null 2>&1 || { echo "slides: still no $(1) after installing $(2)"; \
+	  exit 1; }; }
+
+.PHONY: slides slides-install slides-renderers slides-check slides-test slides-clean
+
+# Marp CLI at the version pinned in slides/package-lock.json, again only when it changed.
+# puppeteer-core downloads no browser: the HTML needs none, slides-check uses Debian's.
+$(SLIDES_NPM_STAMP): slides/package.json slides/package-lock.json
+	@$(call slides_need,npm,nodejs npm)
+	cd slides && PUPPETEER_SKIP_DOWNLOAD=1 npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
+
+slides-install: $(SLIDES_NPM_STAMP)
+
+# The timed and the counting build of every stage this machine can run.
+slides-renderers:
+	@$(if $(filter-out $(SLIDES_RUN),$(SLIDES_STAGES)),echo "slides: stages \
+	$(filter-out $(SLIDES_RUN),$(SLIDES_STAGES)) need AVX2 and FMA: not run here")
+	@set -e; for n in $(SLIDES_RUN); do \
+	  $(MAKE) --no-print-directory solution$$n COUNT=0 DEBUG=0 PRECISION=float \
+	    BUILD=$(BUILD) >/dev/null; \
+	  $(MAKE) --no-print-directory solution$$n COUNT=1 DEBUG=0 PRECISION=float \
+	    BUILD=$(BUILD) >/dev/null; done
+
+slides: $(SLIDES_NPM_STAMP) venv slides-renderers
+	@$(SLIDES_PY) slides/measure.py --out $(SLIDES_OUT) --build $(BUILD) \
+		--stages "$(SLIDES_RUN)" --all-stages "$(SLIDES_STAGES)" --numbers $(SLIDES_NUMBERS) \
+		--scene $(SLIDES_SCENE) --size $(SLIDES_SIZE) --picture-size $(SLIDES_PICTURE) \
+		--rounds $(SLIDES_ROUNDS) $(if $(SLIDES_CPU),--cpu $(SLIDES_CPU))
+	@$(SLIDES_PY) slides/deck.py --out $(SLIDES_OUT)/md \
+		--metrics $(SLIDES_OUT)/data/metrics.json --index $(SLIDES_OUT)/index.html
+	@stale=; for d in $(SLIDES_DECKS); do \
+	  h=$(SLIDES_OUT)/$$d.html; m=$(SLIDES_OUT)/md/$$d.md; \
+	  for dep in $$m slides/theme/lab.css slides/marp.config.mjs; do \
+	    [ $$h -nt $$dep ] || stale=yes; done; done; \
+	if [ -n "$$stale" ]; then \
+	  $(SLIDES_MARP) --no-stdin -c slides/marp.config.mjs --theme-set slides/theme/lab.css \
+	    --input-dir $(SLIDES_OUT)/md -o $(SLIDES_OUT) >$(SLIDES_OUT)/marp.log 2>&1 \
+	    || { cat $(SLIDES_OUT)/marp.log; exit 1; }; rm -f $(SLIDES_OUT)/marp.log; fi
+	@echo "slides: $(foreach d,$(SLIDES_DECKS),$(SLIDES_OUT)/$(d).html) (index: \
+	$(SLIDES_OUT)/index.html)"
+
+slides-check: slides
+	@$(call slides_need,$(CHROMIUM),chromium)
+	@rm -rf $(SLIDES_OUT)/shots
+	@node slides/check.mjs --out $(SLIDES_OUT)/shots --shots $(SLIDES_SHOTS) \
+		--chromium "$$(command -v $(CHROMIUM))" \
+		$(foreach d,$(SLIDES_DECKS),$(SLIDES_OUT)/$(d).html)
+	@$(SLIDES_PY) slides/shots.py $(SLIDES_OUT)/shots/*.png
+
+slides-test: venv
+	$(SLIDES_PY) -m pytest -q slides/tests $(PYTEST_ARGS)
+
+slides-clean:
+	rm -rf $(SLIDES_OUT)
