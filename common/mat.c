@@ -23,6 +23,8 @@ mat3 mat3_transpose(mat3 a)
 
 mat3 mat3_rotation_deg(vec3 deg)
 {
+    /* whole turns first (exact in float): 3e38 degrees would overflow to inf radians */
+    deg = v3(fmod(deg.x, 360), fmod(deg.y, 360), fmod(deg.z, 360));
     real x = deg.x * PI_R / 180, y = deg.y * PI_R / 180, z = deg.z * PI_R / 180;
     real cx = cos(x), sx = sin(x), cy = cos(y), sy = sin(y), cz = cos(z), sz = sin(z);
     mat3 rx = {{{1, 0, 0}, {0, cx, -sx}, {0, sx, cx}}};

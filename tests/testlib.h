@@ -135,7 +135,7 @@ static inline scene *build_scene(scene_desc *d, const object_desc *objs, int n)
     d->light_count = 1;
     d->objects = calloc((size_t)(n ? n : 1), sizeof *objs);
     if (!d->objects) return NULL;
-    memcpy(d->objects, objs, sizeof *objs * (size_t)n);
+    if (n > 0) memcpy(d->objects, objs, sizeof *objs * (size_t)n);
     d->object_count = n;
     return scene_build(d);
 }
@@ -481,12 +481,12 @@ static inline dvec random_point_near(rng *r, const truth_obj *t, int i)
  * object-space point by up to ~2^-24 * |angle in radians| * |q| per axis (angles are up
  * to 2 pi), and the distance function itself rounds at the scale of |q| and of the
  * object's size. So the error is a small multiple of FLT_EPSILON times
- * S = |p| + |position| + |q| + size + |d|; the measured worst case over these tests is
- * about 4 FLT_EPSILON * S, and the tolerance is 32 FLT_EPSILON * S (about 3.8e-6 * S,
- * e.g. 1e-4 for a point 15 units from the camera), loose enough for any stage's order of
- * operations (FMA contraction, object-space rays) and tight enough that a wrong formula
- * (an error of 1e-3 at a size of 1) fails. */
-#define TOL_ULPS 32
+ * S = |p| + |position| + |q| + size + |d|. Measured over these tests, the worst case is
+ * about 1.0 FLT_EPSILON * S on every stage of the ladder; the tolerance is 16 times that,
+ * 16 FLT_EPSILON * S (1.9e-6 * S: 6e-5 for a point and an object 15 units out), room
+ * for other orders of operations (FMA contraction, object-space rays, another compiler)
+ * and still tight enough that a wrong formula (an error of 1e-3 at a size of 1) fails. */
+#define TOL_ULPS 16
 
 static inline double distance_tolerance(const truth_obj *t, dvec p, double d_true)
 {

@@ -5,7 +5,9 @@
  * negative inside, zero on the surface, positive outside, and never changing
  * faster than the point moves (|d(p) - d(q)| <= |p - q|). The formulas are
  * Inigo Quilez's exact ones. Object space: centred at the origin, unrotated;
- * the torus ring and the cone axis follow y.
+ * the torus ring and the cone axis follow y. One caveat: inside a spindle
+ * torus (r1 < r2, where the tube overlaps itself) sd_torus is only a bound
+ * (never too far, sometimes too near), which sphere tracing tolerates.
  *
  * Being static inline in a header, they are compiled into every loop that
  * calls them: no call, and the constants of a kind stay in registers. */

@@ -1,0 +1,163 @@
+"""Pictures and outputs of every renderer.
+
+- The paper's scenes at 480x270 against the published renderer's images
+  (../shared/paper-scenes/reference/NAME_480.ppm): at most 1% of the pixels may have
+  |dR| + |dG| + |dB| > 5 (grader.compare.pixel_rule, the published rule).
+- Float output (PFM) of the shaded image and of every AOV holds no NaN or Inf, and the
+  AOVs agree with each other (ids are -1 or object indices, misses have depth 100, ...).
+- Two runs give the same bytes; the JSON line reports a real render.
+- Every committed scene (scenes/*.json) renders without a non-finite pixel.
+
+The paper renders are started together, as many at a time as there are cores, the first
+time one of them is needed, so the whole file takes well under a minute on two cores.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from grader import compare, imageio
+from renderkit import (BUILD, COMMITTED_SCENES, PAPER_SCENES, REFERENCES, SMALL_SCENE,
+                       Renderer, json_line, renderer_for, run_render, scene_object_count)
+
+PAPER = sorted(PAPER_SCENES.glob("*.json")) if PAPER_SCENES.is_dir() else []
+PAPER_IDS = [p.stem for p in PAPER] or ["absent"]
+PAPER_W, PAPER_H = 480, 270
+SMALL_W, SMALL_H = 160, 90
+AOVS = ["shaded", "depth", "normal", "id", "steps"]
+MAX_DISTANCE = 100.0  # common/params.h: the depth of a miss
+MAX_STEPS = 1024      # common/params.h: the step cap of a march
+
+
+def _small(renderer: Renderer, scene: Path, out: Path, *extra: str):
+    return run_render(renderer, scene, "-W", str(SMALL_W), "-H", str(SMALL_H), "-o", out,
+                      *extra)
+
+
+# ---- the paper scenes against the published renderer ----
+
+@pytest.fixture(scope="session")
+def paper_renders(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory):
+    """{(renderer name, scene): Future of (CompletedProcess, image path)} for every
+    paper-scene test this session runs, all submitted at once."""
+    wanted = []
+    for item in request.session.items:
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        if item.originalname == "test_paper_scene_matches_reference" and "scene" in params:
+            wanted.append((params["renderer"], params["scene"]))
+    folder = tmp_path_factory.mktemp("paper")
+    scenes = {p.stem: p for p in PAPER}
+    pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 2)
+    futures: dict[tuple[str, str], Future] = {}
+
+    def render(name: str, scene: str):
+        out = folder / f"{name}-{scene}.ppm"
+        result = run_render(renderer_for(name), scenes[scene], "-W", str(PAPER_W), "-H",
+                            str(PAPER_H), "-o", out)
+        return result, out
+
+    for name, scene in sorted(set(wanted), key=lambda pair: pair[0] != "solution1"):
+        if scene in scenes and (BUILD / name / "render").is_file():
+            futures[(name, scene)] = pool.submit(render, name, scene)
+    yield futures
+    pool.shutdown(cancel_futures=True)
+
+
+@pytest.mark.parametrize("scene", PAPER_IDS)
+def test_paper_scene_matches_reference(renderer: Renderer, scene: str, paper_renders) -> None:
+    if not PAPER:
+        pytest.skip(f"paper scenes not found: {PAPER_SCENES} is absent (they live beside "
+                    "the repository, in ../shared/paper-scenes, not in it)")
+    reference = REFERENCES / f"{scene}_{PAPER_W}.ppm"
+    if not reference.is_file():
+        pytest.skip(f"no reference image for {scene}: {reference} is absent")
+    result, out = paper_renders[(renderer.name, scene)].result()
+    info = json_line(result)
+    assert info["nonfinite"] == 0, f"{info['nonfinite']} pixels are NaN or infinite"
+    ref, img = imageio.read_ppm(reference), imageio.read_ppm(out)
+    fraction, count, first = compare.pixel_rule(ref, img)
+    assert fraction <= compare.MAX_BAD_FRACTION, (
+        f"{renderer} on {scene}: {count} pixels ({100 * fraction:.3f}%) differ by more than "
+        f"{compare.DEFAULT_THRESHOLD} (|dR|+|dG|+|dB|), allowed "
+        f"{100 * compare.MAX_BAD_FRACTION:g}%; first at ({first.x}, {first.y}): expected "
+        f"{first.expected}, got {first.got}")
+
+
+# ---- float outputs ----
+
+def test_float_outputs_are_finite_and_agree(renderer: Renderer, tmp_path: Path) -> None:
+    objects = scene_object_count(SMALL_SCENE)
+    img = {}
+    for aov in AOVS:
+        out = tmp_path / f"{aov}.pfm"
+        info = json_line(_small(renderer, SMALL_SCENE, out, "--aov", aov))
+        assert info["nonfinite"] == 0, f"--aov {aov}: the JSON line counts non-finite pixels"
+        img[aov] = imageio.read_pfm(out)
+        assert img[aov].shape == (SMALL_H, SMALL_W, 3), f"--aov {aov}: {img[aov].shape}"
+        bad = compare.nonfinite_count(img[aov])
+        assert bad == 0, f"--aov {aov}: {bad} pixels are NaN or infinite"
+    for aov in ("depth", "id", "steps"):
+        channels = img[aov]
+        assert np.array_equal(channels[..., 0], channels[..., 1]) and np.array_equal(
+            channels[..., 0], channels[..., 2]), f"--aov {aov}: the channels differ"
+    ids, depth, steps = img["id"][..., 0], img["depth"][..., 0], img["steps"][..., 0]
+    assert np.array_equal(ids, np.round(ids)), "--aov id: values that are not integers"
+    wrong = sorted(set(ids[(ids < -1) | (ids >= objects)].tolist()))
+    assert not wrong, f"--aov id: values {wrong[:10]} are neither -1 nor an index < {objects}"
+    hit = ids >= 0
+    assert hit.any(), "nothing was hit"
+    assert np.all(depth[~hit] == MAX_DISTANCE), "a miss whose depth is not MAX_DISTANCE"
+    assert np.all((depth[hit] > 0) & (depth[hit] < MAX_DISTANCE)), "a hit outside (0, 100)"
+    length = np.linalg.norm(img["normal"].astype(np.float64), axis=2)
+    assert np.all(np.abs(length[hit] - 1) < 1e-3), "a hit whose normal is not unit length"
+    assert np.all(img["normal"][~hit] == 0), "a miss with a normal"
+    assert np.array_equal(steps, np.round(steps)) and np.all(
+        (steps >= 1) & (steps <= MAX_STEPS)), "--aov steps: values outside 1..MAX_STEPS"
+    shaded = img["shaded"]
+    assert np.all(shaded >= 0), "negative radiance"
+    assert np.all(shaded[~hit] == 0), "a miss that is not black"
+    # the 8-bit image is the float image encoded (within one step of rounding)
+    ppm = tmp_path / "shaded.ppm"
+    json_line(_small(renderer, SMALL_SCENE, ppm))
+    diff = np.abs(imageio.read_ppm(ppm).astype(int) - compare.to_u8(shaded).astype(int))
+    assert diff.max() <= 1, f"PPM and PFM of one render differ by {diff.max()} somewhere"
+
+
+def test_two_runs_give_the_same_bytes(renderer: Renderer, tmp_path: Path) -> None:
+    for ext in ("pfm", "ppm"):
+        first, second = tmp_path / f"a.{ext}", tmp_path / f"b.{ext}"
+        json_line(_small(renderer, SMALL_SCENE, first))
+        json_line(_small(renderer, SMALL_SCENE, second))
+        assert first.read_bytes() == second.read_bytes(), f"two {ext} renders differ"
+
+
+def test_json_line_reports_the_render(renderer: Renderer) -> None:
+    info = json_line(run_render(renderer, SMALL_SCENE, "-W", str(SMALL_W), "-H", str(SMALL_H)))
+    for key in ("stage", "scene", "objects", "width", "height", "precision", "seconds",
+                "cycles", "hits", "primary_steps", "nonfinite"):
+        assert key in info, f"the JSON line has no {key!r}: {info}"
+    pixels = SMALL_W * SMALL_H
+    assert info["stage"] == renderer.name, "the JSON line names another build"
+    assert info["scene"] == str(SMALL_SCENE)
+    assert (info["width"], info["height"]) == (SMALL_W, SMALL_H)
+    assert info["objects"] == scene_object_count(SMALL_SCENE)
+    assert info["precision"] == "float"
+    assert info["seconds"] > 0 and info["cycles"] > 0, f"no time measured: {info}"
+    assert 0 < info["hits"] <= pixels, f"hits {info['hits']} of {pixels} pixels"
+    assert info["primary_steps"] >= pixels, "fewer primary steps than pixels"
+    assert info["nonfinite"] == 0
+
+
+@pytest.mark.parametrize("scene", COMMITTED_SCENES, ids=[p.stem for p in COMMITTED_SCENES])
+def test_committed_scene_renders_finite(renderer: Renderer, scene: Path, tmp_path: Path) -> None:
+    out = tmp_path / "image.pfm"
+    info = json_line(_small(renderer, scene, out))
+    assert info["nonfinite"] == 0, f"{info['nonfinite']} non-finite pixels"
+    assert info["hits"] > 0, "nothing was hit"
+    bad = compare.nonfinite_count(imageio.read_pfm(out))
+    assert bad == 0, f"{bad} pixels of the PFM are NaN or infinite"
