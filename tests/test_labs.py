@@ -71,8 +71,8 @@ def test_lab2_solution_leaves_no_calls_in_the_march() -> None:
 
 
 def test_lab2_check_finds_the_baseline_calls() -> None:
-    """The same check on the starter (stage 1) must find its function-pointer calls."""
-    calls = calls_in_march(BUILD / "lab2" / "render")
+    """The same check on lab 2's starting point (stage 1) must find its pointer calls."""
+    calls = calls_in_march(BUILD / "solution1" / "render")
     assert any("*" in c for c in calls), "no indirect call found in the stage 1 march"
 
 
@@ -86,5 +86,5 @@ def test_lab6_solution_marches_with_256_bit_vectors() -> None:
     assert ymm_instructions(BUILD / "solution6" / "render") >= 50
 
 
-def test_lab6_check_finds_no_vectors_in_the_starter() -> None:
-    assert ymm_instructions(BUILD / "lab6" / "render") == 0
+def test_lab6_check_finds_no_vectors_in_its_starting_point() -> None:
+    assert ymm_instructions(BUILD / "solution5" / "render") == 0
