@@ -25,20 +25,5 @@ Test(lab3, march_square_roots_per_evaluation_fall_by_90_percent_on_spheres)
  * exactly those of the full evaluation, at random points around random objects. */
 Test(lab3, nearest_distance_and_object_equal_the_full_evaluation)
 {
-    scene_desc d;
-    scene *s = random_scene(&d, 3, 60, ALL_KINDS, 6);
-    rng r = rng_seeded(33);
-    for (int i = 0; i < 4000; i++) {
-        vec3 p = v3((real)rng_uniform(&r, -10, 10), (real)rng_uniform(&r, -6, 6),
-                    (real)rng_uniform(&r, -4, 20));
-        int got_id, want_id;
-        real got = scene_distance(s, p, &got_id);
-        real want = brute_force_distance(s, d.object_count, p, &want_id);
-        cr_assert_eq(got, want, "at (%g, %g, %g): nearest distance %.9g, full evaluation "
-                     "%.9g", p.x, p.y, p.z, got, want);
-        cr_assert(got_id >= 0 && scene_object_distance(s, got_id, p) == want,
-                  "at (%g, %g, %g): object %d is not a nearest one (%d is)", p.x, p.y, p.z,
-                  got_id, want_id);
-    }
-    free_scene(s, &d);
+    expect_nearest_equals_full_evaluation(3, 60);
 }

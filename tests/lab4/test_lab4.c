@@ -29,22 +29,7 @@ Test(lab4, enclosing_radius_contains_every_surface_point)
  * same nearest object as evaluating every shape exactly. */
 Test(lab4, early_exit_gives_the_same_minimum_and_nearest_object)
 {
-    scene_desc d;
-    scene *s = random_scene(&d, 44, 90, ALL_KINDS, 6);
-    rng r = rng_seeded(444);
-    for (int i = 0; i < 4000; i++) {
-        vec3 p = v3((real)rng_uniform(&r, -10, 10), (real)rng_uniform(&r, -6, 6),
-                    (real)rng_uniform(&r, -4, 20));
-        int got_id, want_id;
-        real got = scene_distance(s, p, &got_id);
-        real want = brute_force_distance(s, d.object_count, p, &want_id);
-        cr_assert_eq(got, want, "at (%g, %g, %g): early exit gives %.9g, full evaluation "
-                     "%.9g", p.x, p.y, p.z, got, want);
-        cr_assert(got_id >= 0 && scene_object_distance(s, got_id, p) == want,
-                  "at (%g, %g, %g): object %d is not a nearest one (%d is)", p.x, p.y, p.z,
-                  got_id, want_id);
-    }
-    free_scene(s, &d);
+    expect_nearest_equals_full_evaluation(44, 90);
 }
 
 /* Stage 3 evaluates every shape exactly at every step (1 per step and object). */
