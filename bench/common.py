@@ -60,6 +60,13 @@ def parse_stages_arg(text: str | None) -> list[int]:
     return existing_stages(tok for tok in re.split(r"[\s,]+", text.strip()) if tok)
 
 
+def stage_cflags(stage: int, makefile: Path = ROOT / "Makefile") -> list[str]:
+    """The flags the Makefile adds for one stage (STAGE_CFLAGS_N, e.g. -mavx2 -mfma)."""
+    text = makefile.read_text(encoding="utf-8")
+    match = re.search(rf"^STAGE_CFLAGS_{stage}\s*:?=\s*(.*)$", text, re.MULTILINE)
+    return match.group(1).split() if match else []
+
+
 def stage_sources(stage: int) -> list[Path]:
     folder = ROOT / "solutions" / f"lab{stage}"
     return sorted(folder.glob("*.[ch]")) + sorted((ROOT / "common").glob("*.[ch]"))
@@ -139,14 +146,35 @@ class Build:
 _build_lock = threading.Lock()
 
 
+def source_fingerprint(b: Build) -> str:
+    """A hash of every file a build reads and of its make variables.
+
+    make compares file times only, so a header that moved or vanished leaves an old binary
+    in place; the fingerprint catches that, and build() then rebuilds from scratch.
+    """
+    import hashlib
+    digest = hashlib.sha256(" ".join(b.make_args()).encode())
+    for path in [ROOT / "Makefile", *stage_sources(b.stage)]:
+        digest.update(str(path.relative_to(ROOT)).encode() + b"\0")
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
 def build(b: Build, quiet: bool = True) -> Path:
     """Run make for one build (up to date builds cost nothing); return the binary."""
     cmd = ["make", "--no-print-directory", "-C", str(ROOT), *b.make_args()]
     env = dict(os.environ)
     env.pop("MAKEFLAGS", None)  # a make -j above us must not leak its jobserver here
     env.pop("MFLAGS", None)
+    stamp = b.binary.parent / "bench-fingerprint.txt"
     with _build_lock:
+        fingerprint = source_fingerprint(b)
+        if b.binary.exists() and (not stamp.exists() or
+                                  stamp.read_text(encoding="ascii") != fingerprint):
+            b.binary.unlink()  # sources changed in a way make may not see
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+        if proc.returncode == 0 and b.binary.exists():
+            stamp.write_text(fingerprint, encoding="ascii")
     if proc.returncode != 0 or not b.binary.exists():
         tail = (proc.stdout + proc.stderr).strip().splitlines()[-5:]
         raise BuildError(f"stage {b.stage} does not build ({' '.join(b.make_args())}): "
@@ -176,6 +204,17 @@ def reference_build(kind: str = "model", root: Path | None = None) -> Build:
     raise ValueError(kind)
 
 
+def nan_check_command(cc: str, opt: str, stage: int, exe: Path) -> list[str]:
+    """The compile line of bench/c/nan_check.c for one compiler, level and stage."""
+    root = ROOT
+    folder = root / "solutions" / f"lab{stage}"
+    sources = [root / "bench" / "c" / "nan_check.c", root / "common" / "image.c"]
+    sources += sorted(p for p in folder.glob("vec*.c"))
+    flags = stage_cflags(stage)
+    return [cc, "-std=c11", "-D_POSIX_C_SOURCE=200809L", *opt.split(), *flags,
+            f"-I{root / 'common'}", f"-I{folder}", "-o", str(exe), *map(str, sources), "-lm"]
+
+
 # ----------------------------------------------------------------------------- renders
 
 class RenderError(RuntimeError):
@@ -201,21 +240,33 @@ def render(binary: Path, scene: Path, width: int, height: int, out: Path | None 
     cpu = bench_cpu() if pin else None
     if cpu is not None:
         cmd = ["taskset", "-c", cpu, *cmd]
+    import resource
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
-                              check=False)
+        stdout, stderr = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
         raise RenderError(f"timed out after {timeout} s: {shlex.join(cmd)}") from None
     wall = time.perf_counter() - start
     if proc.returncode != 0:
-        raise RenderError(f"exit {proc.returncode}: {shlex.join(cmd)}: {proc.stderr.strip()}")
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+        raise RenderError(f"exit {proc.returncode}: {shlex.join(cmd)}: {stderr.strip()}")
+    lines = [ln for ln in stdout.splitlines() if ln.startswith("{")]
     if len(lines) != 1:
-        raise RenderError(f"expected one JSON line from {shlex.join(cmd)}, got {proc.stdout!r}")
+        raise RenderError(f"expected one JSON line from {shlex.join(cmd)}, got {stdout!r}")
     result = json.loads(lines[0])
     result["wall"] = wall
+    # user + system CPU seconds of the whole process (scene loading included). On a busy
+    # machine the render's wall time includes the time other processes had the core, its
+    # CPU time does not. Exact only when no other child ends meanwhile: timed runs are
+    # serial, so theirs is.
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    result["cpu_seconds"] = (after.ru_utime - before.ru_utime) + (after.ru_stime -
+                                                                   before.ru_stime)
     return result
+
 
 
 def parallel_map(fn: Callable[[Any], Any], items: Sequence[Any], jobs: int) -> list[Any]:
@@ -236,7 +287,17 @@ class Timing:
 
     seconds: list[float] = field(default_factory=list)
     cycles: list[int] = field(default_factory=list)
+    cpu: list[float] = field(default_factory=list)
     last: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def best_cpu(self) -> float:
+        return min(self.cpu) if self.cpu else float("nan")
+
+    @property
+    def contention(self) -> float:
+        """Wall time over CPU time of the fastest runs: about 1 on an idle core."""
+        return self.best / self.best_cpu if self.cpu and self.best_cpu > 0 else 1.0
 
     @property
     def best(self) -> float:
@@ -271,13 +332,38 @@ def timed(binary: Path, scene: Path, width: int, height: int, quick: bool,
     first = render(binary, scene, width, height, out=out, pin=True, timeout=timeout)
     timing.seconds.append(first["seconds"])
     timing.cycles.append(first["cycles"])
+    timing.cpu.append(first["cpu_seconds"])
     timing.last = first
     n = repeats if repeats is not None else repeats_for(first["seconds"], quick)
     for _ in range(n - 1):
         r = render(binary, scene, width, height, pin=True, timeout=timeout)
         timing.seconds.append(r["seconds"])
         timing.cycles.append(r["cycles"])
+        timing.cpu.append(r["cpu_seconds"])
     return timing
+
+
+BUSY = 1.15  # wall / CPU time above which a set of runs counts as taken on a busy machine
+
+
+def time_basis(rows: list[dict[str, Any]]) -> str:
+    """'seconds' (the render's wall time) or 'cpu_seconds' when the machine was busy.
+
+    On an idle core the two agree. When other processes share the core, the wall time
+    counts their time too; the median of wall / CPU over the rows decides.
+    """
+    ratios = sorted(r["contention"] for r in rows if r.get("contention"))
+    if ratios and ratios[len(ratios) // 2] > BUSY:
+        return "cpu_seconds"
+    return "seconds"
+
+
+def apply_time_basis(rows: list[dict[str, Any]]) -> str:
+    """Set each row's `time_s` to its wall or CPU seconds (see time_basis); returns which."""
+    basis = time_basis(rows)
+    for r in rows:
+        r["time_s"] = r[basis] if r.get(basis) else r["seconds"]
+    return basis
 
 
 # ----------------------------------------------------------------------------- flops
@@ -389,5 +475,9 @@ def rel(path: Path) -> str:
 
 def console():
     """A rich console (colour when on a terminal, plain text in logs)."""
+    import shutil
+
     from rich.console import Console
-    return Console(highlight=False)
+    width = None if sys.stdout.isatty() else max(shutil.get_terminal_size((160, 40)).columns,
+                                                 160)
+    return Console(highlight=False, width=width)

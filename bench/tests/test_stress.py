@@ -1,0 +1,244 @@
+"""The numerical stress suite (scenes/stress/, cases in bench/stress_cases.py).
+
+Every case is rendered by every stage that exists. Each render must finish (a wall-clock
+limit, and at most pixels * MAX_STEPS primary steps), hold no NaN or Inf (the PFM and the
+JSON's `nonfinite`), give the same bytes twice, and stay within the image tolerance of the
+high-accuracy reference (stage 1, double precision, MAX_STEPS=100000), unless the case says
+why it cannot. Known renderer bugs are listed in KNOWN_BUGS: the check they break is
+reported as an expected failure, with the bug, until the renderer is fixed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench import common
+from bench import stress_cases as sc
+from grader import compare, imageio
+
+STAGES = common.parse_stages_arg(os.environ.get("BENCH_STAGES"))
+MAX_STEPS = int(common.params_defaults().get("MAX_STEPS", 1024))
+TIMEOUT = float(os.environ.get("STRESS_TIMEOUT", "120"))  # seconds, one render
+HEAVY_TIMEOUT = 600.0
+TIMING_KEYS = ("seconds", "cycles", "wall", "cpu_seconds")
+
+
+def check(ok: bool, message: str, case: sc.Case, stage: int, what: str) -> None:
+    """assert ok, unless a known bug of this stage explains the failure (then xfail)."""
+    if ok:
+        return
+    bug = sc.KNOWN_BUGS.get((case.name, what))
+    if bug and bug[0](stage):
+        pytest.xfail(f"{case.name}, stage {stage}: {bug[1]}")
+    raise AssertionError(f"{case.name}, stage {stage}: {message}")
+
+
+# ----------------------------------------------------------------------------- fixtures
+
+@pytest.fixture(scope="session")
+def binaries():
+    """Each stage's default build (under build/bench/test-stages, apart from the benchmark's
+    builds, so that a test run never rebuilds a binary a benchmark is timing)."""
+    cache: dict[int, Path] = {}
+
+    def get(stage: int) -> Path:
+        if stage not in cache:
+            try:
+                cache[stage] = common.build(common.Build(stage,
+                                                         common.stage_build_root("test-stages")))
+            except common.BuildError as error:
+                pytest.skip(str(error))
+        return cache[stage]
+    return get
+
+
+@pytest.fixture(scope="session")
+def workdir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("stress")
+
+
+@pytest.fixture(scope="session")
+def reference(workdir):
+    """The high-accuracy reference's PFM of a case (rendered once per session)."""
+    binary = common.build(common.reference_build("model"))
+    cache: dict[str, Path] = {}
+
+    def get(case: sc.Case) -> Path:
+        if case.name not in cache:
+            out = workdir / "ref" / f"{case.name}.pfm"
+            common.render(binary, sc.case_scene_path(case), *case.size, out=out,
+                          timeout=HEAVY_TIMEOUT)
+            cache[case.name] = out
+        return cache[case.name]
+    return get
+
+
+def render_case(binary: Path, case: sc.Case, out: Path, scene: Path | None = None,
+                aov: str | None = None) -> dict:
+    timeout = HEAVY_TIMEOUT if case.heavy else TIMEOUT
+    return common.render(binary, scene or sc.case_scene_path(case), *case.size, out=out,
+                         aov=aov, timeout=timeout)
+
+
+def case_params():
+    out = []
+    for case in sc.CASES:
+        marks = [pytest.mark.heavy] if case.heavy else []
+        for stage in STAGES:
+            out.append(pytest.param(case, stage, id=f"{case.name}-stage{stage}", marks=marks))
+    return out
+
+
+def rule(ref: np.ndarray, img: np.ndarray) -> dict:
+    return compare.compare(ref, img, with_flip=False)
+
+
+# ----------------------------------------------------------------------------- tests
+
+def test_committed_files_match_the_generator():
+    """scenes/stress/ is exactly what bench/stress_cases.py writes (regenerate with
+    `python -m bench.stress_cases`)."""
+    for path, text in sc.expected_files().items():
+        assert path.exists(), f"{path} is missing: run python -m bench.stress_cases"
+        assert path.read_text(encoding="ascii") == text, (
+            f"{path} differs from the generator: run python -m bench.stress_cases")
+    names = {p.name for p in sc.STRESS_DIR.glob("*.json")}
+    expected = {p.name for p in sc.expected_files() if p.suffix == ".json"}
+    assert names == expected, f"stray or missing scene files: {names ^ expected}"
+
+
+@pytest.mark.parametrize("case,stage", case_params())
+def test_case(case: sc.Case, stage: int, binaries, reference, workdir):
+    binary = binaries(stage)
+    folder = workdir / f"s{stage}"
+    w, h = case.size
+    first = render_case(binary, case, folder / f"{case.name}.pfm")
+    second = render_case(binary, case, folder / f"{case.name}.again.pfm")
+
+    # finishes within bounded steps (the wall-clock limit is render()'s timeout)
+    assert first["primary_steps"] <= w * h * MAX_STEPS, (
+        f"{case.name}, stage {stage}: {first['primary_steps']} primary steps for {w}x{h} "
+        f"pixels exceeds pixels * MAX_STEPS = {w * h * MAX_STEPS}")
+    # deterministic: the same bytes and the same JSON line (less the timings)
+    assert (folder / f"{case.name}.pfm").read_bytes() == \
+        (folder / f"{case.name}.again.pfm").read_bytes(), \
+        f"{case.name}, stage {stage}: two renders differ"
+    strip = lambda j: {k: v for k, v in j.items() if k not in TIMING_KEYS}  # noqa: E731
+    assert strip(first) == strip(second), f"{case.name}, stage {stage}: JSON lines differ"
+
+    img = imageio.read_pfm(folder / f"{case.name}.pfm")
+    bad = compare.nonfinite_count(img)
+    check(first["nonfinite"] == 0 and bad == 0,
+          f"{first['nonfinite']} non-finite pixels (JSON), {bad} in the PFM", case, stage,
+          "finite")
+
+    if case.no_reference is None:
+        ref = imageio.read_pfm(reference(case))
+        result = rule(ref, img)
+        limit = case.loose_pct[0] if case.loose_pct else 100 * compare.MAX_BAD_FRACTION
+        pct = 100 * result["bad_fraction"]
+        check(pct <= limit, f"{pct:.3f}% of pixels over tolerance against the reference "
+              f"(allowed {limit:g}%); first at {result['first_bad']}", case, stage,
+              "reference")
+
+    twin = case.extra.get("equivalent_to")
+    if twin:
+        other = next(c for c in sc.CASES if c.name == twin)
+        render_case(binary, other, folder / f"{twin}.twin.pfm")
+        result = rule(imageio.read_pfm(folder / f"{twin}.twin.pfm"), img)
+        check(result["passed"],
+              f"differs from its twin {twin}: {result['reason']}", case, stage, "equivalent")
+
+
+TIE_CASES = [c for c in sc.CASES if "tie_groups" in c.extra]
+
+
+@pytest.mark.parametrize("case", TIE_CASES, ids=[c.name for c in TIE_CASES])
+@pytest.mark.parametrize("stage", STAGES, ids=[f"stage{s}" for s in STAGES])
+def test_ties_do_not_depend_on_object_order(case: sc.Case, stage: int, binaries, workdir):
+    """The scene and its reverse: same picture, ids consistent with 'ties go to the lower
+    index' (see scenes/stress/README.md for what consistent means)."""
+    binary = binaries(stage)
+    folder = workdir / f"s{stage}" / "ties"
+    folder.mkdir(parents=True, exist_ok=True)
+    scene = json.loads(sc.case_scene_path(case).read_text(encoding="ascii"))
+    rev_path = folder / f"{case.name}.reversed.json"
+    rev_path.write_text(sc.scene_text(sc.reversed_scene(scene)), encoding="ascii")
+    n = len(scene["objects"])
+    outs = {}
+    for tag, path in (("fwd", sc.case_scene_path(case)), ("rev", rev_path)):
+        render_case(binary, case, folder / f"{case.name}.{tag}.ppm", scene=path)
+        render_case(binary, case, folder / f"{case.name}.{tag}.id.pfm", scene=path, aov="id")
+        outs[tag] = (imageio.read_ppm(folder / f"{case.name}.{tag}.ppm"),
+                     imageio.read_pfm(folder / f"{case.name}.{tag}.id.pfm")[:, :, 0])
+    result = rule(outs["fwd"][0], outs["rev"][0])
+    assert result["passed"], f"stage {stage}: the reversed scene looks different: " \
+                             f"{result['reason']}"
+    fwd = outs["fwd"][1].astype(np.int64)
+    rev = np.where(outs["rev"][1] >= 0, n - 1 - outs["rev"][1], -1).astype(np.int64)
+    groups = case.extra["tie_groups"]
+    member = {i: tuple(g) for kind in groups.values() for g in kind for i in g}
+    differ = fwd != rev
+    explained = np.zeros(fwd.shape, dtype=bool)
+    for g in {tuple(g) for kind in groups.values() for g in kind}:
+        explained |= differ & (fwd == min(g)) & (rev == max(g))
+    wrong = differ & ~explained
+    in_group = np.isin(fwd, list(member)) | np.isin(rev, list(member))
+    bad_in_group = np.count_nonzero(wrong & in_group)
+    check(bad_in_group == 0,
+          f"on {bad_in_group} pixels the two orders disagree on a tie in a way 'ties go to "
+          f"the lower index' does not explain (e.g. forward "
+          f"{fwd[wrong & in_group][:5].tolist()}, reversed {rev[wrong & in_group][:5].tolist()})",
+          case, stage, "ties")
+    for g in groups.get("duplicate", []):
+        shown = set(np.unique(fwd).tolist()) & set(g[1:])
+        check(not shown, f"duplicate {sorted(shown)} of {g[0]} wins a tie", case, stage, "ties")
+    pct = 100 * np.count_nonzero(wrong & ~in_group) / fwd.size
+    assert pct <= 1.0, (f"stage {stage}: the reversed scene names another object on "
+                        f"{pct:.2f}% of the pixels outside the tie groups")
+
+
+@pytest.mark.parametrize("stage", STAGES, ids=[f"stage{s}" for s in STAGES])
+def test_stall_is_bounded_by_the_step_cap(stage: int, workdir):
+    """An absolute threshold of 1e-9 is below a float's spacing at t ~ 10: t + d == t, the
+    march stalls, and only MAX_STEPS ends it. The render must still finish, bounded."""
+    try:
+        binary = common.build(common.Build(stage, common.BENCH_BUILD / "stall",
+                                           extra_cflags="-DHIT_ABSOLUTE -DHIT_EPS=1e-9"))
+    except common.BuildError as error:
+        pytest.skip(str(error))
+    case = next(c for c in sc.CASES if c.name == "objects_1")
+    w, h = 32, 18
+    out = workdir / f"s{stage}" / "stall.steps.pfm"
+    r = common.render(binary, sc.case_scene_path(case), w, h, out=out, aov="steps",
+                      timeout=TIMEOUT)
+    steps = imageio.read_pfm(out)[:, :, 0]
+    assert r["primary_steps"] <= w * h * MAX_STEPS
+    assert steps.max() <= MAX_STEPS
+    assert steps.max() == MAX_STEPS, "no ray stalled: the case no longer probes the stall"
+    assert r["nonfinite"] == 0
+
+
+def _cc_available(cc: str) -> bool:
+    return shutil.which(cc) is not None
+
+
+@pytest.mark.parametrize("stage", STAGES, ids=[f"stage{s}" for s in STAGES])
+def test_nan_checks_survive_fast_math(stage: int, tmp_path):
+    """bench/c/nan_check.c, built with -Ofast against this stage's vec.h: NaN and Inf are
+    still seen by real_is_finite, v3_is_finite, image_to_byte and the driver's count."""
+    cc = os.environ.get("CC", "cc")
+    if not _cc_available(cc):
+        pytest.skip(f"no C compiler {cc}")
+    exe = tmp_path / "nan_check"
+    cmd = common.nan_check_command(cc, "-Ofast", stage, exe)
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    proc = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -1,0 +1,37 @@
+# mk/bench.mk: the benchmarks, the run-time-against-error study, the stress suite, the demo.
+#
+#   make bench [QUICK=1] [WIDTH= HEIGHT=]   time, count, check every stage; knob sweep
+#   make bench-ladder      every stage on mixed 371 (960x540) and all.json (1920x1080)
+#   make demo [SCENE= WIDTH= HEIGHT=]   every stage on one scene, live table (build/demo/)
+#   make stress            the whole stress suite and the compiler matrix
+#   make scenes            generate the sweep scenes into build/scenes/
+#
+# Every target runs over the stages that exist (STAGES with a solutions/labN folder).
+
+BENCH_STAGES = $(foreach n,$(STAGES),$(if $(wildcard solutions/lab$(n)),$(n)))
+BENCH_PY = $(VENV)/bin/python
+BENCH_QUICK = $(if $(filter 1 yes true,$(QUICK)),--quick)
+BENCH_ARGS = --stages "$(BENCH_STAGES)"
+BENCH_SIZE = $(if $(WIDTH),--width $(WIDTH)) $(if $(HEIGHT),--height $(HEIGHT))
+
+# `venv` (the Python environment from requirements.txt) and `deps` (also the C toolchain
+# and libraries) come from mk/test.mk.
+.PHONY: bench bench-ladder demo stress scenes
+
+bench: venv
+	$(BENCH_PY) -m bench.run_bench $(BENCH_QUICK) $(BENCH_ARGS) $(BENCH_SIZE)
+	$(BENCH_PY) -m bench.error_study $(BENCH_QUICK) $(BENCH_ARGS)
+
+bench-ladder: venv
+	$(BENCH_PY) -m bench.ladder $(BENCH_ARGS)
+
+demo: deps
+	$(BENCH_PY) -m bench.demo $(BENCH_ARGS) $(if $(SCENE),--scene "$(SCENE)") $(BENCH_SIZE)
+
+stress: venv
+	STRESS_HEAVY=1 BENCH_STAGES="$(BENCH_STAGES)" $(BENCH_PY) -m pytest -q \
+		-p no:cacheprovider bench/tests/test_stress.py
+	$(BENCH_PY) -m bench.matrix $(BENCH_ARGS)
+
+scenes: venv
+	$(BENCH_PY) scenes/generate.py sweep --out-dir build/scenes
