@@ -425,16 +425,13 @@ ZERO_GRADIENT_BUG = ("renderer bug: at a sphere's centre every central differenc
 
 # (case, check) -> (which stages, reason). Checks: "finite", "reference", "equivalent",
 # "ties".
+FAR_NORMALS = ("renderer bug: stage 1's numerical normals in float, 1e4 and more from the "
+               "origin: the difference step must span many float spacings (0.008 at 1e5), "
+               "so the normal is averaged over a quarter of a unit and shading shifts; the "
+               "analytic normals of stages 2-6 pass")
 KNOWN_BUGS = {
-    ("camera_inside_sphere_centre", "finite"): (numeric_normals, ZERO_GRADIENT_BUG),
-    ("translated_1e2", "reference"): (numeric_normals, NORMAL_FD_BUG),
-    ("translated_1e2", "equivalent"): (numeric_normals, NORMAL_FD_BUG),
-    ("translated_1e3", "reference"): (numeric_normals, NORMAL_FD_BUG),
-    ("translated_1e3", "equivalent"): (numeric_normals, NORMAL_FD_BUG),
-    ("translated_1e4", "reference"): (numeric_normals, NORMAL_FD_BUG),
-    ("translated_1e4", "finite"): (numeric_normals, NORMAL_FD_BUG),
-    ("translated_1e5", "reference"): (numeric_normals, NORMAL_FD_BUG),
-    ("translated_1e5", "finite"): (numeric_normals, NORMAL_FD_BUG),
+    ("translated_1e4", "reference"): (numeric_normals, FAR_NORMALS),
+    ("translated_1e5", "reference"): (numeric_normals, FAR_NORMALS),
 }
 
 
@@ -535,6 +532,8 @@ def readme_text() -> str:
     lines += ["", "## Known renderer bugs", "",
               "A check that one of these breaks is reported as an expected failure (xfail) "
               "until", "the renderer is fixed; then it passes.", ""]
+    if not KNOWN_BUGS:
+        lines += ["None open."]
     by_reason: dict[str, list[str]] = {}
     for (name, what), (_, reason) in KNOWN_BUGS.items():
         by_reason.setdefault(reason, []).append(f"`{name}` ({what})")

@@ -1,14 +1,14 @@
 /* normal_fd.c: the normalised gradient of one object's distance, estimated
  * with central differences of step NORMAL_DELTA (world units), or larger far
- * from the origin: p + h must differ from p, by many units in the last place
- * (a float has 24 bits, so h is at least 2^-18 of the largest coordinate). */
+ * from the origin: p + h must differ from p by many units in the last place,
+ * so h is at least 32 such units of the largest coordinate. */
 #include "normal_fd.h"
 #include "params.h"
 
 vec3 normal_by_differences(const scene *s, int index, vec3 p)
 {
     real largest = real_max(fabs(p.x), real_max(fabs(p.y), fabs(p.z)));
-    const real h = real_max(NORMAL_DELTA, largest * (real)0x1p-18);
+    const real h = real_max(NORMAL_DELTA, largest * 32 * REAL_EPSILON);
     vec3 g = v3(scene_object_distance(s, index, v3(p.x + h, p.y, p.z)) -
                     scene_object_distance(s, index, v3(p.x - h, p.y, p.z)),
                 scene_object_distance(s, index, v3(p.x, p.y + h, p.z)) -

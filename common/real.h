@@ -15,9 +15,11 @@
 #ifdef REAL_DOUBLE
 typedef double real;
 #define REAL_NAME "double"
+#define REAL_EPSILON 0x1p-52 /* the spacing of reals at 1 */
 #else
 typedef float real;
 #define REAL_NAME "float"
+#define REAL_EPSILON 0x1p-23f
 #endif
 
 static inline real real_min(real a, real b) { return a < b ? a : b; }
