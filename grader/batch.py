@@ -1,0 +1,253 @@
+"""Batch grading: every entry of a folder of submissions, resumable, with a summary.
+
+Each entry (a folder, .zip, .tar.gz or .tgz) is one submission. OUT/grades.csv gets a row per
+submission, rewritten atomically after each one, so an interrupted batch loses nothing: run
+it again and it grades only what has no row yet, or whose files changed (sha256 column).
+Beside it: OUT/submissions/NAME/report.json (and diff images), OUT/calibration.json (the
+reference solution's measured speedups, measured once per batch and reused on resume),
+OUT/environment.json, OUT/summary.json and OUT/speedups.png (a histogram).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import statistics
+import traceback
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from grader import extract, imageio, sandbox
+from grader import report as reports
+from grader.config import PACKAGE, Layout, Rules, common_names
+from grader.grade import Session, Settings, environment
+
+BASE_COLUMNS = ["submission", "status", "score", "max_score", "speedup", "work_ratio",
+                "sha256", "elapsed_s", "message"]
+
+
+def scene_columns(session: Session) -> list[str]:
+    cols = []
+    for scene in session.scenes:
+        label = f"{scene.name}@{scene.size}"
+        cols += [f"{label}:bad_pct", f"{label}:psnr"]
+        if scene.timing:
+            cols += [f"{label}:student_s", f"{label}:starter_s", f"{label}:speedup"]
+    return cols
+
+
+def row_of(rep: dict[str, Any], session: Session) -> dict[str, Any]:
+    speed = rep.get("speed") or {}
+    work = rep.get("work") or {}
+    row: dict[str, Any] = {
+        "submission": rep["submission"], "status": rep["status"], "score": rep["score"],
+        "max_score": rep["max_score"], "speedup": _fmt(speed.get("geomean_speedup")),
+        "work_ratio": _fmt(work.get("ratio", work.get("count"))), "sha256": rep["sha256"],
+        "elapsed_s": rep.get("elapsed_s", ""),
+        "message": (rep["messages"][0] if rep["messages"] else "")[:300].replace("\n", " "),
+    }
+    by_label = {f"{e['scene']}@{e['size']}": e for e in rep["scenes"]}
+    for scene in session.scenes:
+        label = f"{scene.name}@{scene.size}"
+        entry = by_label.get(label, {})
+        check = (entry.get("checks") or [{}])[0]
+        frac = check.get("bad_fraction")
+        row[f"{label}:bad_pct"] = _fmt(100 * frac if frac is not None else None)
+        row[f"{label}:psnr"] = _fmt(check.get("psnr"))
+        if scene.timing:
+            times = entry.get("time", {})
+            row[f"{label}:student_s"] = _fmt(times.get("student"))
+            row[f"{label}:starter_s"] = _fmt(times.get("starter"))
+            row[f"{label}:speedup"] = _fmt(entry.get("speedup"))
+    return row
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "inf" if value == float("inf") else f"{value:.4g}"
+    return str(value)
+
+
+def read_grades(path: Path) -> dict[str, dict[str, str]]:
+    if not path.is_file():
+        return {}
+    with open(path, newline="") as handle:
+        return {row["submission"]: row for row in csv.DictReader(handle)}
+
+
+def write_grades(path: Path, rows: dict[str, dict[str, Any]], columns: list[str]) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns, extrasaction="ignore")
+    writer.writeheader()
+    for name in sorted(rows):
+        writer.writerow(rows[name])
+    imageio.atomic_write_bytes(path, buffer.getvalue().encode())
+
+
+def _names(entries: list[Path]) -> dict[str, Path]:
+    names: dict[str, Path] = {}
+    stems = [extract.submission_name(e) for e in entries]
+    for entry, stem in zip(entries, stems, strict=True):
+        names[stem if stems.count(stem) == 1 else entry.name] = entry
+    return names
+
+
+def hidden_paths(layout: Layout, *extra: Path) -> list[Path]:
+    """What sandboxed processes must not see: the checkout graded in and the grader's own
+    (solutions, hidden seeds, caches), ../shared beside each, the inputs and outputs."""
+    paths: list[Path] = []
+    for checkout in (layout, Layout(PACKAGE.parent)):
+        paths += [checkout.root] + ([checkout.shared] if checkout.shared else [])
+    return list(dict.fromkeys([*paths, *extra]))
+
+
+def _calibration(session: Session, out: Path) -> dict[str, Any]:
+    path = out / "calibration.json"
+    identity = {"tolerances": session.rules.sha256, "settings": session.settings.changed(),
+                "lab": session.lab, "scenes": [s.key for s in session.timing_scenes]}
+    if path.is_file():
+        saved = json.loads(path.read_text())
+        if saved.get("identity") == identity:
+            session.calibration = saved["calibration"]
+            return session.calibration
+    calibration = session.calibrate()
+    reports.write_json(path, {"identity": identity, "calibration": calibration})
+    return calibration
+
+
+def histogram(rows: dict[str, dict[str, Any]], path: Path, lab: int, target: float | None
+              ) -> Path | None:
+    values = [float(r["speedup"]) for r in rows.values() if r.get("speedup") not in ("", None)]
+    if not values:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.hist(values, bins=min(20, max(5, len(values))), color="#4c72b0", edgecolor="white")
+    if target:
+        ax.axvline(target, color="#c44e52", linestyle="--", label=f"target {target:.2f}x")
+        ax.legend()
+    ax.set_xlabel("speedup over the starter (geometric mean over scenes)")
+    ax.set_ylabel("submissions")
+    ax.set_title(f"lab {lab}: {len(values)} submissions with a speed measurement")
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def summary(rows: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    statuses: dict[str, int] = {}
+    for row in rows.values():
+        statuses[row["status"]] = statuses.get(row["status"], 0) + 1
+    scores = [float(r["score"]) for r in rows.values()]
+    speedups = [float(r["speedup"]) for r in rows.values() if r.get("speedup") not in ("",
+                                                                                      None)]
+    out: dict[str, Any] = {"submissions": len(rows), "statuses": statuses}
+    if scores:
+        out["score"] = {"mean": statistics.mean(scores), "median": statistics.median(scores),
+                        "min": min(scores), "max": max(scores)}
+    if speedups:
+        out["speedup"] = {"min": min(speedups), "median": statistics.median(speedups),
+                          "max": max(speedups)}
+    return out
+
+
+def summary_table(info: dict[str, Any]) -> Table:
+    table = Table(title="batch summary", title_justify="left")
+    table.add_column("what")
+    table.add_column("value", justify="right")
+    table.add_row("submissions", str(info["submissions"]))
+    for status, count in sorted(info["statuses"].items()):
+        table.add_row(status, str(count))
+    for key in ("score", "speedup"):
+        if key in info:
+            d = info[key]
+            table.add_row(key + " (min / median / max)",
+                          f"{d['min']:.2f} / {d['median']:.2f} / {d['max']:.2f}")
+    return table
+
+
+def run(layout: Layout, rules: Rules, lab: int, submissions: Path, out: Path,
+        settings: Settings, console: Console | None = None, verbose: bool = False) -> int:
+    """Grade every submission in `submissions` into `out`; returns an exit code."""
+    console = console or Console()
+    submissions = submissions.resolve()
+    out = out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    if os.geteuid() == 0:
+        os.chmod(out, 0o700)
+    entries = sorted(e for e in submissions.iterdir() if extract.is_submission(e))
+    names = _names(entries)
+    grades_path = out / "grades.csv"
+    rows: dict[str, dict[str, Any]] = dict(read_grades(grades_path))
+    errors = 0
+    with sandbox.acquire(hidden_paths(layout, submissions, out)) as box:
+        log = console.log if verbose else None
+        session = Session(layout, rules, lab, settings, box, joint=False, log=log)
+        console.print(f"lab {lab}: preparing (trusted builds, scenes, references)")
+        session.prepare()
+        _calibration(session, out)
+        env = environment(session)
+        env["calibration"] = session.calibration
+        reports.write_json(out / "environment.json", env)
+        columns = BASE_COLUMNS + scene_columns(session)
+        common = common_names(layout)
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                      TimeElapsedColumn(), console=console) as progress:
+            task = progress.add_task("grading", total=len(names))
+            for name, entry in names.items():
+                progress.update(task, description=f"grading {name}")
+                sub = extract.load(entry, lab, common)
+                sub.name = name
+                done = rows.get(name)
+                if done is not None and done.get("sha256") == sub.digest:
+                    progress.advance(task)
+                    continue
+                try:
+                    rep = session.grade(sub, out / "submissions" / name)
+                except Exception:  # a grader fault: log it, leave no row, go on
+                    errors += 1
+                    with open(out / "errors.log", "a") as handle:
+                        handle.write(f"--- {name}\n{traceback.format_exc()}\n")
+                    progress.console.print(f"[red]grader error on {name}; see errors.log[/]")
+                    progress.advance(task)
+                    continue
+                rep["environment"] = env
+                reports.write_json(out / "submissions" / name / "report.json", rep)
+                rows[name] = row_of(rep, session)
+                write_grades(grades_path, rows, columns)
+                progress.console.print(f"{name}: {rep['status']} {rep['score']:.1f}/"
+                                       f"{rep['max_score']:g}", highlight=False)
+                progress.advance(task)
+        write_grades(grades_path, rows, columns)
+    info = summary(rows)
+    target = _typical_target(out)
+    plot = histogram(rows, out / "speedups.png", lab, target)
+    info["histogram"] = str(plot) if plot else None
+    reports.write_json(out / "summary.json", info)
+    console.print(summary_table(info))
+    console.print(f"grades: {grades_path}" + (f"; histogram: {plot}" if plot else ""))
+    return 1 if errors else 0
+
+
+def _typical_target(out: Path) -> float | None:
+    """The speed target of the batch (the same for every submission), from any report."""
+    for path in sorted((out / "submissions").glob("*/report.json")):
+        speed = json.loads(path.read_text()).get("speed", {})
+        if speed.get("geomean_target"):
+            return float(speed["geomean_target"])
+    return None

@@ -1,0 +1,200 @@
+"""Gradescope: the autograder archive, and the run that writes results/results.json.
+
+`package` writes build/gradescope/labN.zip holding setup.sh (Debian packages, a virtual
+environment, the reference pictures), run_autograder, and repo/: the harness, the scenes, the
+grader, the lab's starter and the solutions it needs (baseline, stage N). Gradescope unpacks
+it into /autograder/source. `autograde` grades /autograder/submission with public and hidden
+scenes and writes /autograder/results/results.json in Gradescope's format: a test per
+public scene, one per hidden scene (shown after the due date), the unit tests, speed and
+work, each with its points, and a leaderboard of speedups. SPHERE_AUTOGRADER_ROOT (or
+--autograder-root) replaces /autograder, for a local run with a fake layout.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+from grader import extract, imageio, sandbox
+from grader import report as reports
+from grader.config import PACKAGE, Layout, Rules, common_names
+from grader.grade import Session, Settings, environment
+
+SETUP = """#!/usr/bin/env bash
+# Gradescope runs this once, as root, when it builds the autograder image.
+set -euo pipefail
+export DEBIAN_FRONTEND=noninteractive
+apt-get update
+apt-get install -y --no-install-recommends build-essential pkg-config libcjson-dev \\
+    libcriterion-dev binutils python3 python3-venv
+python3 -m venv /autograder/venv
+/autograder/venv/bin/pip install -r /autograder/source/repo/requirements.txt
+cd /autograder/source/repo
+/autograder/venv/bin/python -m grader refs --lab {lab} --hidden
+"""
+
+RUN = """#!/usr/bin/env bash
+# Gradescope runs this for every submission; it writes $ROOT/results/results.json.
+ROOT="${{SPHERE_AUTOGRADER_ROOT:-/autograder}}"
+PY="${{SPHERE_AUTOGRADER_PYTHON:-$ROOT/venv/bin/python}}"
+cd "$ROOT/source/repo" || exit 1
+exec "$PY" -m grader autograde --lab {lab} --autograder-root "$ROOT" "$@"
+"""
+
+REPO_PARTS = ("Makefile", "requirements.txt", "pyproject.toml", "common", "mk", "tests",
+              "scenes", "grader")
+
+
+def _copy_repo(layout: Layout, lab: int, dest: Path, public: list[str]) -> None:
+    root = layout.root
+    dest.mkdir(parents=True, exist_ok=True)
+    for part in REPO_PARTS:
+        src = root / part
+        if part == "grader" or not src.exists():  # the grader that runs this, always
+            src = PACKAGE if part == "grader" else PACKAGE.parent / part
+        if src.is_dir():
+            shutil.copytree(src, dest / part, ignore=shutil.ignore_patterns(
+                "__pycache__", ".pytest_cache", "refs", "starter"))
+        elif src.is_file():
+            shutil.copy2(src, dest / part)
+    shutil.rmtree(dest / "grader" / "tests", ignore_errors=True)
+    starter = layout.starter_dir(lab)
+    if starter is None:
+        raise FileNotFoundError(f"lab {lab} has no starter")
+    shutil.copytree(starter, dest / "labs" / f"lab{lab}")
+    for folder in {layout.baseline_dir(), layout.solution_dir(lab)}:
+        if folder is not None:
+            shutil.copytree(folder, dest / "solutions" / folder.name)
+    paper = layout.paper_dir()
+    if paper is not None:
+        (dest / "scenes" / "paper").mkdir(parents=True, exist_ok=True)
+        for name in public:
+            if name.startswith("paper/"):
+                shutil.copy2(paper / f"{name.removeprefix('paper/')}.json",
+                             dest / "scenes" / "paper")
+
+
+def package(layout: Layout, rules: Rules, lab: int, output: Path | None = None) -> Path:
+    """Write the autograder zip; returns its path."""
+    output = output or layout.build / "gradescope" / f"lab{lab}.zip"
+    output.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        stage = Path(tmp)
+        _copy_repo(layout, lab, stage / "repo", list(rules.public))
+        (stage / "setup.sh").write_text(SETUP.format(lab=lab))
+        (stage / "run_autograder").write_text(RUN.format(lab=lab))
+        partial = output.with_name(f".{output.name}.tmp")
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as archive:
+            for path in sorted(stage.rglob("*")):
+                if path.is_file():
+                    info = zipfile.ZipInfo.from_file(path, str(path.relative_to(stage)))
+                    mode = 0o755 if path.name in ("setup.sh", "run_autograder") else 0o644
+                    info.external_attr = (0o100000 | mode) << 16
+                    info.compress_type = zipfile.ZIP_DEFLATED
+                    archive.writestr(info, path.read_bytes())
+        partial.replace(output)
+    return output
+
+
+def _test(name: str, score: float, max_score: float, passed: bool, output: str,
+          visibility: str = "visible") -> dict[str, Any]:
+    return {"name": name, "score": round(score, 3), "max_score": round(max_score, 3),
+            "status": "passed" if passed else "failed", "output": output,
+            "visibility": visibility}
+
+
+def results(rep: dict[str, Any], elapsed: float) -> dict[str, Any]:
+    """Gradescope's results.json for a grader report; the tests' scores add up to score."""
+    points, maximum = rep["points"], rep["max_points"]
+    checks = rep.get("checks", {"pictures": [0, 0], "unit_tests": [0, 0]})
+    parts = 1 + (1 if checks["unit_tests"][1] else 0)
+    scenes = rep["scenes"]
+    n = max(1, checks["pictures"][1])
+    per_scene = maximum["correctness"] / parts / n
+    tests: list[dict[str, Any]] = []
+    build = rep.get("build", {})
+    tests.append(_test("Build and static checks", 0, 0, rep["status"] not in (
+        "BUILD_FAIL", "INVALID"), "\n".join(rep["messages"][:5]) if rep["status"] in (
+        "BUILD_FAIL", "INVALID") else f"built with: {build.get('flags', '')}"))
+    hidden_count = 0
+    for entry in scenes:
+        passed = bool(entry.get("passed"))
+        if entry.get("hidden"):
+            hidden_count += 1
+            name, visibility = f"Hidden scene {hidden_count}", "after_due_date"
+        else:
+            name, visibility = f"Picture: {entry['scene']} {entry['size']}", "visible"
+        text = "matches the reference" if passed else entry.get("reason", "not run")
+        tests.append(_test(name, per_scene if passed else 0, per_scene, passed, text,
+                           visibility))
+    missing = n - len(scenes)
+    if missing > 0:
+        tests.append(_test("Pictures not rendered", 0, per_scene * missing, False,
+                           "the grade stopped before these scenes"))
+    unit = checks["unit_tests"]
+    if unit[1]:
+        share = maximum["correctness"] / parts
+        failed = rep["unit_tests"].get("failed", [])
+        tests.append(_test(f"Unit tests ({unit[0]}/{unit[1]})", share * unit[0] / unit[1],
+                           share, not failed, "\n".join(failed[:20]) or "all passed"))
+    lab = checks.get("lab_tests", [0, 0])
+    if lab[1]:
+        failed = rep["unit_tests"].get("lesson", {}).get("failed", [])
+        tests.append(_test(f"Lab tests ({lab[0]}/{lab[1]}): they gate speed and work", 0, 0,
+                           not failed, "\n".join(failed[:20]) or "all passed"))
+    lines = reports.summary_lines(rep)
+    if maximum.get("speed"):
+        tests.append(_test("Speed", points["speed"], maximum["speed"],
+                           points["speed"] >= maximum["speed"] - 1e-9,
+                           next((x for x in lines if x.startswith("speed")), "")))
+    if maximum.get("work"):
+        tests.append(_test("Work metric", points["work"], maximum["work"],
+                           points["work"] >= maximum["work"] - 1e-9,
+                           next((x for x in lines if x.startswith("work")), "")))
+    speedup = (rep.get("speed") or {}).get("geomean_speedup") or 0.0
+    output = "\n".join([f"{rep['status']}: {rep['score']:.1f} / {rep['max_score']:g}",
+                        *lines, *(f"- {m}" for m in rep["messages"]
+                                  if not m.startswith("hidden"))])
+    return {"score": round(rep["score"], 3), "execution_time": int(elapsed),
+            "output": output, "visibility": "visible", "stdout_visibility": "hidden",
+            "tests": tests,
+            "leaderboard": [{"name": "speedup", "value": round(float(speedup), 3),
+                             "order": "desc"},
+                            {"name": "score", "value": rep["score"], "order": "desc"}]}
+
+
+def autograde(layout: Layout, rules: Rules, lab: int, root: Path, settings: Settings,
+              console: Console) -> int:
+    """Grade root/submission into root/results/results.json."""
+    started = time.monotonic()
+    out = root / "results"
+    out.mkdir(parents=True, exist_ok=True)
+    submission = root / "submission"
+    try:
+        sub = extract.load(submission, lab, common_names(layout))
+        sub.name = "submission"
+        hidden = [layout.root, out, submission]
+        with sandbox.acquire(hidden) as box:
+            session = Session(layout, rules, lab, settings, box, joint=True)
+            session.prepare()
+            rep = session.grade(sub, out / "details")
+            rep["environment"] = environment(session)
+    except Exception as error:  # the student must still get a results.json
+        failure = {"score": 0, "execution_time": int(time.monotonic() - started),
+                   "output": f"The autograder failed: {error}. Please tell the staff.",
+                   "visibility": "visible", "tests": []}
+        imageio.atomic_write_bytes(out / "results.json", json.dumps(failure).encode())
+        raise
+    reports.write_json(out / "report.json", rep)
+    data = results(rep, time.monotonic() - started)
+    imageio.atomic_write_bytes(out / "results.json",
+                               reports.to_json(data).encode())
+    reports.print_report(rep, console)
+    return 0

@@ -1,0 +1,97 @@
+"""The command line: help, errors, the lab built last, and one full `grade` with unit tests."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import fakes
+import pytest
+from fakes import quick_args
+
+from grader.__main__ import main
+from grader.config import Layout
+
+
+def test_help_is_the_module_docstring(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "python -m grader grade" in out and "Statuses:" in out
+
+
+def test_no_command_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([]) == 2
+    assert main(["frobnicate"]) == 2
+
+
+def test_unknown_lab_is_an_error(fake_lab: fakes.FakeLab,
+                                 capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["grade", "--root", str(fake_lab.root), "--lab", "99"]) == 2
+    assert "labs.99" in capsys.readouterr().out
+
+
+def test_lab_built_last_is_the_default(tmp_path: Path) -> None:
+    for n, age in ((2, 30), (3, 10), (4, 20)):
+        render = tmp_path / "build" / f"lab{n}" / "render"
+        render.parent.mkdir(parents=True)
+        render.write_text("")
+        stamp = time.time() - age
+        os.utime(render, (stamp, stamp))
+    (tmp_path / "build" / "solution6").mkdir()
+    assert Layout(tmp_path).last_lab() == 3
+    assert Layout(tmp_path / "nothing").last_lab() is None
+
+
+def test_grade_names_the_failed_unit_test(fake_lab: fakes.FakeLab, tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    subs = fakes.make_submissions(fake_lab, tmp_path / "subs", only={"bad_distance"})
+    if "bad_distance" not in subs:
+        pytest.skip("this stage's sphere distance has another form")
+    layout = Layout(fake_lab.root)
+    from grader import build
+
+    if not build.unit_tests_available(layout, f"lab{fake_lab.lab}"):
+        pytest.skip("no unit-labN rule (mk/test.mk) in this checkout")
+    out = tmp_path / "report"
+    code = main(["grade", "--root", str(fake_lab.root), "--lab", str(fake_lab.lab),
+                 "--submission", str(subs["bad_distance"]), "--out", str(out),
+                 "--no-hidden", "--json", "-", *quick_args()])
+    text = capsys.readouterr().out
+    assert code == 1
+    assert "INCORRECT" in text and "unit test failed: " in text
+    assert "bad px" in text and "PSNR" in text  # the table
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["status"] == "INCORRECT"
+    assert rep["unit_tests"]["failed"] and "::" in rep["unit_tests"]["failed"][0]
+    assert rep["points"]["speed"] == 0.0
+    assert text.rstrip().endswith("}")  # --json - printed the report last
+
+
+def _real_lab_with_tests() -> int | None:
+    for n in range(2, 7):
+        if (fakes.REPO / "labs" / f"lab{n}").is_dir() and any(
+                (fakes.REPO / "tests" / f"lab{n}").glob("*.c")) and (
+                n != 6 or "avx2" in Path("/proc/cpuinfo").read_text()):
+            return n
+    return None
+
+
+def test_untouched_starter_fails_its_lab_tests_and_is_slow(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    lab = _real_lab_with_tests()
+    if lab is None:
+        pytest.skip("no labs/labN with tests/labN in this checkout")
+    out = tmp_path / "report"
+    code = main(["grade", "--lab", str(lab), "--submission", str(fakes.REPO / "labs" /
+                 f"lab{lab}"), "--out", str(out), "--no-hidden", "--size", "160x90",
+                 "--count-size", "64x36", "--scenes", "mixed_10", "--timing-scenes",
+                 "mixed_10", "--rounds", "2", "--reruns", "0"])
+    text = capsys.readouterr().out
+    rep = json.loads((out / "report.json").read_text())
+    assert code == 0 and rep["status"] == "SLOW", rep["messages"]
+    assert rep["unit_tests"]["lesson"]["failed"] and not rep["unit_tests"]["failed"]
+    assert rep["points"]["correctness"] == rep["max_points"]["correctness"]
+    assert rep["points"]["speed"] == rep["points"]["work"] == 0.0
+    assert "lab test failed: " in text

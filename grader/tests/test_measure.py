@@ -1,0 +1,129 @@
+"""Timing: a known 10x speed ratio is measured as such; reruns, instability and the lock."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from grader import measure, sandbox
+from grader.sandbox import Limits, Result
+
+LOOP = """
+int main(void) {
+    volatile unsigned long x = 0;
+    for (unsigned long i = 0; i < %dUL; i++) x += i;
+    return (int)(x & 1) * 0;
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def loops(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """Two programs doing the same loop, the second ten times as many iterations."""
+    folder = tmp_path_factory.mktemp("loops")
+    folder.chmod(0o755)
+    paths = []
+    for name, count in (("fast", 20_000_000), ("slow", 200_000_000)):
+        (folder / f"{name}.c").write_text(LOOP % count)
+        subprocess.run(["cc", "-O1", "-o", str(folder / name), str(folder / f"{name}.c")],
+                       check=True)
+        paths.append(folder / name)
+    return paths[0], paths[1]
+
+
+@pytest.fixture(scope="module")
+def box() -> Iterator[sandbox.Sandbox]:
+    with sandbox.acquire() as sb:
+        yield sb
+
+
+@pytest.mark.parametrize("clock", ["cpu", "wall"])
+def test_a_tenfold_ratio_is_measured(loops: tuple[Path, Path], box: sandbox.Sandbox,
+                                     clock: str, tmp_path: Path) -> None:
+    # Everything a sandboxed run sees lives under the sandbox's base folder.
+    run = box.own(box.base / f"run-{clock}", 0o755)
+    fast, slow = (Path(shutil.copy2(p, box.base / p.name)) for p in loops)
+    limits = Limits(wall_s=30, cpu_s=30, processes=1)
+    runners = {name: (lambda p=path: box.run([str(p)], run, limits))
+               for name, path in (("fast", fast), ("slow", slow))}
+    with measure.exclusive():
+        timing = measure.alternate(runners, warmup=1, rounds=3, max_spread=1.0, reruns=0,
+                                   clock=clock)
+    assert timing.rounds == 3 and len(timing.samples["fast"]) == 3
+    assert 7.0 < timing.speedup("fast", "slow") < 13.0
+    assert timing.best("fast") <= min(timing.samples["fast"])
+
+
+def _canned(values: list[float]) -> measure.Runner:
+    queue = list(values)
+
+    def run() -> Result:
+        value = queue.pop(0) if len(queue) > 1 else queue[0]
+        return Result(["x"], 0, None, False, value, value, 0, "", "")
+
+    return run
+
+
+def test_order_is_abab_after_a_warmup() -> None:
+    calls: list[str] = []
+
+    def runner(name: str) -> measure.Runner:
+        def run() -> Result:
+            calls.append(name)
+            return Result([name], 0, None, False, 1.0, 1.0, 0, "", "")
+        return run
+
+    measure.alternate({"A": runner("A"), "B": runner("B")}, warmup=1, rounds=5,
+                      max_spread=0.1, reruns=2)
+    assert calls == ["A", "B"] * 6
+
+
+def test_a_wide_spread_is_rerun_then_marked_unstable() -> None:
+    noisy = [1.0, 1.0, 1.5, 1.5, 1.5] * 10  # warm-up 1.0, then a median far above the minimum
+    timing = measure.alternate({"a": _canned(noisy), "b": _canned([2.0])}, warmup=1,
+                               rounds=4, max_spread=0.1, reruns=2)
+    assert timing.unstable and timing.reruns == 2 and timing.rounds == 12
+    assert timing.best("a") == 1.0 and timing.speedup("a", "b") == 2.0
+    assert timing.spread("a") == pytest.approx(0.5)
+
+
+def test_a_narrow_spread_is_not_rerun() -> None:
+    timing = measure.alternate({"a": _canned([1.0]), "b": _canned([3.0])}, warmup=1,
+                               rounds=5, max_spread=0.1, reruns=2)
+    assert not timing.unstable and timing.reruns == 0 and timing.rounds == 5
+    assert timing.speedup("a", "b") == 3.0
+
+
+def test_a_failed_run_raises() -> None:
+    def crash() -> Result:
+        return Result(["x"], None, 11, False, 0.1, 0.1, 0, "", "")
+
+    with pytest.raises(measure.RunFailed, match="SIGSEGV"):
+        measure.alternate({"a": _canned([1.0]), "b": crash}, 0, 1, 0.1, 0)
+
+
+def test_timing_phases_never_overlap(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("SPHERE_GRADER_TIMING_LOCK", str(tmp_path / "timing.lock"))
+    spans: list[tuple[float, float]] = []
+
+    def phase() -> None:
+        with measure.exclusive():
+            start = time.monotonic()
+            time.sleep(0.2)
+            spans.append((start, time.monotonic()))
+
+    threads = [threading.Thread(target=phase) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    spans.sort()
+    assert len(spans) == 3
+    for (_, end), (start, _) in zip(spans, spans[1:], strict=False):
+        assert start >= end

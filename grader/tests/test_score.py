@@ -1,0 +1,115 @@
+"""The scoring arithmetic, with exact expected values."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from grader import score
+
+POINTS = {"correctness": 40.0, "speed": 45.0, "work": 15.0}
+
+
+@pytest.mark.parametrize("value, floor, target, expected", [
+    (1.5, 1.0, 2.0, 0.5), (1.0, 1.0, 2.0, 0.0), (0.5, 1.0, 2.0, 0.0), (2.0, 1.0, 2.0, 1.0),
+    (7.0, 1.0, 2.0, 1.0), (2.5, 1.0, 4.0, 0.5),
+    # a target at or below the floor: all or nothing at the target
+    (1.0, 1.0, 0.96, 1.0), (0.97, 1.0, 0.96, 1.0), (0.95, 1.0, 0.96, 0.0), (1.0, 1.0, 1.0, 1.0),
+])
+def test_linear_between_floor_and_target(value: float, floor: float, target: float,
+                                         expected: float) -> None:
+    assert score.linear(value, floor, target) == expected
+
+
+def test_geomean() -> None:
+    assert score.geomean([4.0]) == 4.0
+    assert score.geomean([2.0, 8.0]) == pytest.approx(4.0, abs=1e-12)
+    assert score.geomean([1.0, 0.0, 5.0]) == 0.0
+    with pytest.raises(ValueError):
+        score.geomean([])
+    with pytest.raises(ValueError):
+        score.geomean([1.0, -1.0])
+
+
+def test_speed_target_is_80_percent_of_the_way_to_the_reference() -> None:
+    assert score.speed_target(5.0, 1.0, 0.8) == pytest.approx(4.2, abs=1e-12)
+    assert score.speed_target(2.0, 1.0, 0.8) == pytest.approx(1.8, abs=1e-12)
+    assert score.speed_target(1.0, 1.0, 0.8) == 1.0
+
+
+def test_speed_fraction_uses_geometric_means() -> None:
+    g, t, frac = score.speed_fraction([1.5, 2.0, 3.0], [2.6, 2.6, 2.6], 1.0)
+    assert g == pytest.approx(9.0 ** (1 / 3), abs=1e-12)
+    assert t == pytest.approx(2.6, abs=1e-12)
+    assert frac == pytest.approx((9.0 ** (1 / 3) - 1.0) / 1.6, abs=1e-12)
+    assert 45 * frac == pytest.approx(30.37735726, abs=1e-6)
+
+
+def test_work_target_and_fraction() -> None:
+    assert score.work_target(0.3, 0.8) == pytest.approx(0.44, abs=1e-12)
+    assert score.work_target(0.0, 0.8) == pytest.approx(0.2, abs=1e-12)
+    assert score.work_fraction(0.44, 0.44, 0.01) == pytest.approx(1.0, abs=1e-12)
+    assert score.work_fraction(0.72, 0.44, 0.01) == pytest.approx(0.5, abs=1e-12)
+    assert score.work_fraction(0.1, 0.44, 0.01) == 1.0
+    assert score.work_fraction(1.2, 0.44, 0.01) == 0.0
+    # a metric the reference does not move: full marks unless it grows past the slack
+    assert score.work_fraction(1.005, 1.0, 0.01) == 1.0
+    assert score.work_fraction(1.02, 1.0, 0.01) == 0.0
+
+
+def test_correctness_is_the_mean_of_pictures_and_unit_tests() -> None:
+    assert score.correctness_fraction([(3, 3), (10, 10)]) == 1.0
+    assert score.correctness_fraction([(2, 4), (10, 10)]) == 0.75
+    assert score.correctness_fraction([(0, 3), (57, 57)]) == 0.5
+    assert score.correctness_fraction([(1, 4)]) == 0.25
+    assert score.correctness_fraction([(3, 3), (0, 0)]) == 1.0  # no unit tests: pictures
+    assert score.correctness_fraction([]) == 0.0
+
+
+def test_combine_full_marks() -> None:
+    points = score.combine(POINTS, [(3, 3), (10, 10)], 1.0, 1.0)
+    assert (points.correctness, points.speed, points.work, points.total) == (
+        40.0, 45.0, 15.0, 100.0)
+
+
+def test_combine_partial_speed() -> None:
+    points = score.combine(POINTS, [(3, 3), (10, 10)], 0.5, 1.0)
+    assert (points.correctness, points.speed, points.work, points.total) == (
+        40.0, 22.5, 15.0, 77.5)
+
+
+def test_correctness_gates_speed_and_work() -> None:
+    points = score.combine(POINTS, [(2, 4), (10, 10)], 1.0, 1.0)
+    assert (points.correctness, points.speed, points.work) == (30.0, 0.0, 0.0)
+    points = score.combine(POINTS, [(4, 4), (9, 10)], 1.0, 1.0)
+    assert (points.correctness, points.speed, points.work) == (38.0, 0.0, 0.0)
+    points = score.combine(POINTS, [(0, 0)], 1.0, 1.0)
+    assert points.total == 0.0
+
+
+def test_correctness_only_lab() -> None:
+    lab1 = {"correctness": 100.0, "speed": 0.0, "work": 0.0}
+    assert score.combine(lab1, [(3, 3), (20, 20)], 1.0, 1.0).total == 100.0
+    assert score.status(None, score.combine(lab1, [(3, 3)], None, None), lab1) == "OK"
+
+
+def test_status() -> None:
+    full = score.combine(POINTS, [(3, 3)], 1.0, 1.0)
+    short = score.combine(POINTS, [(3, 3)], 0.9, 1.0)
+    no_work = score.combine(POINTS, [(3, 3)], 1.0, 0.0)
+    assert score.status(None, full, POINTS) == "OK"
+    assert score.status(None, short, POINTS) == "SLOW"
+    assert score.status(None, no_work, POINTS) == "SLOW"
+    assert score.status("CRASH", full, POINTS) == "CRASH"
+    with pytest.raises(ValueError):
+        score.status("FINE", full, POINTS)
+    assert set(score.STATUSES) == {"OK", "INCORRECT", "SLOW", "BUILD_FAIL", "CRASH",
+                                   "TIMEOUT", "INVALID"}
+    assert not math.isnan(full.total)
+
+
+def test_the_lab_tests_gate_speed_and_work() -> None:
+    points = score.combine(POINTS, [(3, 3), (57, 57)], 1.0, 1.0, gate=False)
+    assert (points.correctness, points.speed, points.work) == (40.0, 0.0, 0.0)
+    assert score.status(None, points, POINTS) == "SLOW"

@@ -1,0 +1,133 @@
+"""Static checks of sources and binaries."""
+
+from __future__ import annotations
+
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from grader import sandbox, static
+from grader.config import PACKAGE, load_rules
+from grader.sandbox import Limits
+
+RULES = load_rules()
+LAB3, LAB6 = RULES.lab(3), RULES.lab(6)
+SOLUTION1 = PACKAGE.parent / "solutions" / "lab1"
+
+
+def problems(text: str, rules=LAB3) -> list[str]:  # type: ignore[no-untyped-def]
+    return static.check_sources({"march.c": text.encode()}, rules).problems
+
+
+def test_the_reference_solutions_pass() -> None:
+    for n in range(1, 7):
+        folder = PACKAGE.parent / "solutions" / f"lab{n}"
+        if not folder.is_dir():
+            continue
+        sources = {p.name: p.read_bytes() for p in folder.iterdir() if p.suffix in (".c", ".h")}
+        assert static.check_sources(sources, RULES.lab(n)).ok, n
+
+
+@pytest.mark.parametrize("text", [
+    '#include "../common/params.h"\n', "#include </etc/passwd>\n",
+    "#include <../../x.h>\n", "#define P <stdio.h>\n#include P\n", "#include <pthread.h>\n",
+    "#include <omp.h>\n", "#include <threads.h>\n", "#include <immintrin.h>\n",
+    '#pragma GCC optimize("O0")\n', '#pragma GCC target("avx2")\n',
+    "#pragma omp parallel for\n", "#pragma STDC FP_CONTRACT ON\n",
+    '_Pragma("GCC optimize(3)")\nint x;\n',
+    'static int f(void) __attribute__((optimize("O0")));\n',
+    'int f(void) __attribute__((target("avx2")));\n', 'void f(void) { __asm__("nop"); }\n',
+    "void f(void) { asm volatile(\"\"); }\n", "void f(void) { fork(); }\n",
+    "void f(void) { pthread_create(0, 0, 0, 0); }\n", 'void f(void) { system("ls"); }\n',
+    "void f(void) { syscall(57); }\n", "void f(void) { execvp(0, 0); }\n",
+    "typedef float v8 __attribute__((vector_size(32)));\n", "__m256 x;\n",
+])
+def test_forbidden_constructs(text: str) -> None:
+    assert problems(text), text
+
+
+@pytest.mark.parametrize("text", [
+    '#include "march.h"\n', "#include <math.h>\n#include <sys/types.h>\n", "#pragma once\n",
+    "#pragma GCC unroll 4\n", "// fork() is not used here\n", '/* pthread_create */\n',
+    'const char *s = "fork() asm system(";\n', "int forklift = 1; int asmx;\n",
+    '#include "sdf.h" // the distance functions\n',
+    '#include "sdf.h" /* fork */\n',
+])
+def test_allowed_constructs(text: str) -> None:
+    assert not problems(text), problems(text)
+
+
+def test_intrinsics_come_with_lab_6() -> None:
+    text = "#include <immintrin.h>\n__m256 f(__m256 a) { return _mm256_add_ps(a, a); }\n"
+    assert problems(text, LAB3)
+    assert not problems(text, LAB6)
+
+
+def test_problems_name_file_and_line() -> None:
+    found = problems("int a;\n\nvoid f(void) { fork(); }\n")
+    assert found and found[0].startswith("march.c:3: fork")
+
+
+def test_strip_comments_keeps_length_and_lines() -> None:
+    text = 'a /* b\n c */ d // e\n"s\\"x" \'q\' "open\nz'
+    out = static.strip_comments(text)
+    assert len(out) == len(text) and out.count("\n") == text.count("\n")
+    assert "b" not in out and "e" not in out and "x" not in out and out.endswith("z")
+
+
+def test_common_functions() -> None:
+    names = static.common_functions(PACKAGE.parent / "common")
+    assert {"camera_make", "camera_ray", "framebuffer_init"} <= names
+
+
+def test_ymm_by_function_excludes_names() -> None:
+    dump = ("0000000000001000 <march8>:\n    1000:\tvaddps %ymm0,%ymm1,%ymm2\n"
+            "    1004:\tvmulps %ymm0,%ymm1,%ymm2\n"
+            "0000000000002000 <image_write>:\n    2000:\tvmovups %ymm0,(%rax)\n"
+            "0000000000003000 <march8.cold>:\n    3000:\tvzeroupper %ymm0\n")
+    assert static.ymm_by_function(dump, {"image_write"}) == {"march8": 3}
+
+
+@pytest.fixture(scope="module")
+def box() -> Iterator[sandbox.Sandbox]:
+    with sandbox.acquire() as sb:
+        yield sb
+
+
+def _compile(box: sandbox.Sandbox, name: str, source: str, *flags: str) -> Path:
+    (box.base / f"{name}.c").write_text(source)
+    subprocess.run(["cc", "-O2", *flags, "-o", str(box.base / name),
+                    str(box.base / f"{name}.c")], check=True)
+    (box.base / name).chmod(0o755)
+    return box.base / name
+
+
+def test_binary_with_threads_or_syscalls_is_rejected(box: sandbox.Sandbox) -> None:
+    threads = _compile(box, "threads", "#include <pthread.h>\nstatic void *f(void *a) "
+                       "{ return a; }\nint main(void) { pthread_t t; pthread_create(&t, 0, f, 0);"
+                       " return pthread_join(t, 0); }\n", "-pthread")
+    raw = _compile(box, "raw", "int main(void) { long r; __asm__ volatile(\"syscall\" : "
+                   "\"=a\"(r) : \"a\"(39L) : \"rcx\", \"r11\", \"memory\"); return 0; }\n")
+    plain = _compile(box, "plain", "#include <stdio.h>\nint main(void) { puts(\"hi\"); "
+                     "return 0; }\n")
+    limits = Limits(wall_s=30, processes=4)
+    found, _ = static.check_binary(box, threads, box.base, limits)
+    assert any("pthread_create" in p for p in found.problems)
+    found, _ = static.check_binary(box, raw, box.base, limits)
+    assert any("system calls" in p for p in found.problems)
+    found, dump = static.check_binary(box, plain, box.base, limits)
+    assert found.ok and "<main>:" in dump
+
+
+@pytest.mark.skipif("avx2" not in Path("/proc/cpuinfo").read_text(), reason="no AVX2")
+def test_ymm_instructions_are_counted_in_a_real_binary(box: sandbox.Sandbox) -> None:
+    source = ("#include <immintrin.h>\n__attribute__((noinline)) void add8(float *a, "
+              "const float *b) { __m256 x = _mm256_loadu_ps(a), y = _mm256_loadu_ps(b);\n"
+              "_mm256_storeu_ps(a, _mm256_fmadd_ps(x, y, x)); }\n"
+              "int main(void) { float a[8] = {1}, b[8] = {2}; add8(a, b); return a[0] > 9; }\n")
+    binary = _compile(box, "avx", source, "-mavx2", "-mfma")
+    _, dump = static.check_binary(box, binary, box.base, Limits(wall_s=30, processes=4))
+    counts = static.ymm_by_function(dump, set())
+    assert counts.get("add8", 0) >= 3
