@@ -47,7 +47,7 @@ endif
 COMMON_SRC := $(filter-out common/main.c,$(wildcard common/*.c))
 COMMON_HDR := $(wildcard common/*.h)
 
-.PHONY: all help solutions labs FORCE
+.PHONY: all help solutions labs clean FORCE
 all: solutions labs
 
 help:
@@ -86,6 +86,10 @@ $(foreach n,$(STAGES),$(eval $(call stage_rules,lab$(n),labs/lab$(n),$(n))))
 
 solutions: $(foreach n,$(STAGES),$(if $(wildcard solutions/lab$(n)),solution$(n)))
 labs: $(foreach n,$(STAGES),$(if $(wildcard labs/lab$(n)),lab$(n)))
+
+.PHONY: clean
+clean:
+	rm -rf $(BUILD)
 
 FORCE:
 
