@@ -84,6 +84,9 @@ require_stage = test -d $(1) || { echo "$(1) does not exist yet"; exit 1; }; \
 $(foreach n,$(STAGES),$(eval $(call stage_rules,solution$(n),solutions/lab$(n),$(n))))
 $(foreach n,$(STAGES),$(eval $(call stage_rules,lab$(n),labs/lab$(n),$(n))))
 
+# `make grade` grades the lab built last: `make labN` records N, even when up to date.
+$(foreach n,$(STAGES),$(eval lab$(n): ; @mkdir -p $(BUILD) && echo $(n) > $(BUILD)/last-lab))
+
 solutions: $(foreach n,$(STAGES),$(if $(wildcard solutions/lab$(n)),solution$(n)))
 labs: $(foreach n,$(STAGES),$(if $(wildcard labs/lab$(n)),lab$(n)))
 

@@ -213,7 +213,15 @@ class Layout:
         return self.solution_dir(1)
 
     def last_lab(self) -> int | None:
-        """The lab whose build/labN/render was built most recently."""
+        """The lab named last in `make labN` (build/last-lab, which the Makefile writes
+        even when the lab was up to date), else the one whose render is newest."""
+        recorded = self.build / "last-lab"
+        try:
+            text = recorded.read_text().strip()
+            if text.isdigit() and (self.build / f"lab{text}" / "render").exists():
+                return int(text)
+        except OSError:
+            pass
         best: tuple[float, int] | None = None
         for render in self.build.glob("lab*/render"):
             match = re.fullmatch(r"lab(\d+)", render.parent.name)

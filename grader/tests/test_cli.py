@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import time
 from pathlib import Path
 
@@ -42,6 +43,27 @@ def test_lab_built_last_is_the_default(tmp_path: Path) -> None:
     (tmp_path / "build" / "solution6").mkdir()
     assert Layout(tmp_path).last_lab() == 3
     assert Layout(tmp_path / "nothing").last_lab() is None
+
+
+def test_make_lab_records_the_lab_even_when_it_is_up_to_date(tmp_path: Path) -> None:
+    """`make lab2 && make grade`: lab 2 was built before lab 4, yet it is the one named."""
+    for n, age in ((2, 30), (4, 10)):
+        render = tmp_path / "build" / f"lab{n}" / "render"
+        render.parent.mkdir(parents=True)
+        render.write_text("")
+        stamp = time.time() - age
+        os.utime(render, (stamp, stamp))
+    (tmp_path / "build" / "last-lab").write_text("2\n")
+    assert Layout(tmp_path).last_lab() == 2
+    (tmp_path / "build" / "last-lab").write_text("7\n")  # not built: fall back to the newest
+    assert Layout(tmp_path).last_lab() == 4
+
+
+def test_the_makefile_records_the_lab_named_last() -> None:
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run(["make", "-n", "-C", str(root), "lab3"], capture_output=True,
+                         text=True, check=True).stdout
+    assert "> build/last-lab" in out and "echo 3" in out
 
 
 def test_grade_names_the_failed_unit_test(fake_lab: fakes.FakeLab, tmp_path: Path,
