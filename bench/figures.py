@@ -53,6 +53,18 @@ def _series(rows, key):
     return out
 
 
+def _per_stage_plot(series, log_y: bool):
+    """A slide-sized figure with one line per stage against #objects."""
+    fig, ax = plt.subplots(figsize=SLIDE)
+    for stage, (xs, ys) in series.items():
+        ax.plot(xs, ys, "o-", lw=2.5, ms=6, color=_color(stage), label=stage_label(stage))
+    if log_y:
+        ax.set_yscale("log")
+        _plain_log_axis(ax)
+    ax.set_xlabel("#objects (plane included)")
+    return fig, ax
+
+
 def _size_note(rows) -> str:
     sizes = sorted({(r["width"], r["height"]) for r in _mixed(rows)})
     return ", ".join(f"{w}x{h}" for w, h in sizes)
@@ -70,12 +82,7 @@ def figure_runtime(rows, path: Path, cpu_note: str = "") -> Path:
     """Figure 2: run time against #objects per stage, the speedup of each step at the right."""
     key = "time_s" if all("time_s" in r for r in rows) else "seconds"
     series = _series(rows, key)
-    fig, ax = plt.subplots(figsize=SLIDE)
-    for stage, (xs, ys) in series.items():
-        ax.plot(xs, ys, "o-", lw=2.5, ms=6, color=_color(stage), label=stage_label(stage))
-    ax.set_yscale("log")
-    _plain_log_axis(ax)
-    ax.set_xlabel("#objects (plane included)")
+    fig, ax = _per_stage_plot(series, log_y=True)
     cpu = key == "time_s" and any(r.get("time_s") != r.get("seconds") for r in rows)
     ax.set_ylabel(("CPU" if cpu else "run") + " time [s], log scale")
     ax.set_title(f"Run time of each stage, mixed scenes, {_size_note(rows)}{cpu_note}"
@@ -123,12 +130,7 @@ def _plain_log_axis(ax, which: str = "y") -> None:
 def figure_flops(rows, path: Path) -> Path:
     """Figure 3: flop count (GFlop, the paper's weighting) against #objects per stage."""
     series = _series(rows, "gflops")
-    fig, ax = plt.subplots(figsize=SLIDE)
-    for stage, (xs, ys) in series.items():
-        ax.plot(xs, ys, "o-", lw=2.5, ms=6, color=_color(stage), label=stage_label(stage))
-    ax.set_yscale("log")
-    _plain_log_axis(ax)
-    ax.set_xlabel("#objects (plane included)")
+    fig, ax = _per_stage_plot(series, log_y=True)
     ax.set_ylabel("operations [GFlop], log scale")
     ax.set_title(f"Flop count of each stage, mixed scenes, {_size_note(rows)}")
     ax.legend(loc="upper left")
@@ -161,9 +163,7 @@ def figure_flop_categories(rows, path: Path) -> Path:
 def figure_performance(rows, path: Path) -> Path:
     """Figure 5: flops per cycle against #objects, with the scalar and AVX2 peaks."""
     series = _series(rows, "flops_per_cycle")
-    fig, ax = plt.subplots(figsize=SLIDE)
-    for stage, (xs, ys) in series.items():
-        ax.plot(xs, ys, "o-", lw=2.5, ms=6, color=_color(stage), label=stage_label(stage))
+    fig, ax = _per_stage_plot(series, log_y=False)
     ax.axhline(SCALAR_PEAK, ls="--", color="0.3", lw=1.5)
     ax.axhline(AVX2_PEAK, ls="--", color="0.3", lw=1.5)
     ax.text(0.01, SCALAR_PEAK * 1.08, f"scalar peak {SCALAR_PEAK:g} flops/cycle (2 FMA)",
@@ -173,7 +173,6 @@ def figure_performance(rows, path: Path) -> Path:
     ax.set_yscale("log")
     ax.set_ylim(top=AVX2_PEAK * 2)
     _plain_log_axis(ax)
-    ax.set_xlabel("#objects (plane included)")
     ax.set_ylabel("performance [flops/cycle], log scale")
     ax.set_title(f"Performance against peak, mixed scenes, {_size_note(rows)}")
     ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5))
