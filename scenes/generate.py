@@ -34,13 +34,11 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repository, for grader/
-from grader.imageio import atomic_write_bytes  # noqa: E402  (needs the path above)
 
 KINDS = ("box", "sphere", "cone", "torus", "octahedron")  # the order of the paper's all.json
 PLURALS = {"box": "boxes", "sphere": "spheres", "cone": "cones", "torus": "tori",
@@ -165,7 +163,22 @@ def write_scene(scene: Scene, path: str | os.PathLike[str]) -> Path:
     """Write the scene through a temporary file in the target's folder, then rename it."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    return atomic_write_bytes(target, scene_to_json(scene).encode("ascii"))
+    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.",
+                                    suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="ascii", newline="\n") as handle:
+            handle.write(scene_to_json(scene))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp_name, 0o666 & ~umask)  # a plain file's mode, not mkstemp's 0600
+        os.replace(tmp_name, target)
+    except BaseException:
+        try:
+            os.unlink(tmp_name)
+        except FileNotFoundError:
+            pass
+        raise
+    return target
 
 
 def sweep_scenes(max_mixed: int | None = None) -> dict[str, Scene]:
