@@ -1,13 +1,15 @@
 /* march.c: the sphere-tracing loops. The nearest-shape search runs
  * kind by kind, so every distance call below is a direct, inlinable call,
  * it takes a square root only when a shape becomes the nearest, and it skips
- * the exact distance of every shape whose enclosing sphere is too far. Rays are
- * marched in each shape's own space, transformed once per ray. */
+ * the exact distance of every shape whose enclosing sphere is too far,
+ * starting from a bound that the previous step gives. Rays are marched in each
+ * shape's own space, transformed once per ray. */
 #include <stdlib.h>
 
 #include "march.h"
 #include "params.h"
 #include "sdf.h"
+#include "step_bound.h"
 
 int object_rays_init(object_rays *rays, const scene *s)
 {
@@ -75,10 +77,12 @@ static inline void nearest_of_kind(const shape_list *l, const local_ray *rays,
     }
 }
 
-/* The nearest shape at parameter t of the ray in `rays`. */
-static real nearest_on_ray(const scene *s, const object_rays *rays, real t, int *nearest)
+/* The nearest shape at parameter t of the ray in `rays`, searching only the
+ * shapes nearer than `bound`, an upper bound of the nearest distance. */
+static real nearest_on_ray(const scene *s, const object_rays *rays, real t, real bound,
+                           int *nearest)
 {
-    real best = INFINITY;
+    real best = bound; /* early termination starts from the bound */
     *nearest = -1;
     nearest_of_kind(&s->of_kind[KIND_PLANE], rays->of_kind[KIND_PLANE], KIND_PLANE, t, &best,
                     nearest);
@@ -92,6 +96,8 @@ static real nearest_on_ray(const scene *s, const object_rays *rays, real t, int 
                     nearest);
     nearest_of_kind(&s->of_kind[KIND_OCTAHEDRON], rays->of_kind[KIND_OCTAHEDRON],
                     KIND_OCTAHEDRON, t, &best, nearest);
+    if (*nearest < 0 && bound < INFINITY) /* rounding beat the bound: search all */
+        return nearest_on_ray(s, rays, t, INFINITY, nearest);
     return best;
 }
 
@@ -104,24 +110,25 @@ real scene_distance(const scene *s, vec3 p, int *nearest)
     if (object_rays_init(&rays, s)) return INFINITY;
     object_rays_set_origin(&rays, s, p);
     object_rays_set_dir(&rays, s, v3(0, 0, 1)); /* any unit direction */
-    real d = nearest_on_ray(s, &rays, 0, nearest);
+    real d = nearest_on_ray(s, &rays, 0, INFINITY, nearest);
     object_rays_free(&rays);
     return d;
 }
 
 hit march_primary(const scene *s, const object_rays *rays)
 {
-    real t = 0;
+    real t = 0, bound = INFINITY;
     int step = 0;
     while (step < MAX_STEPS && t < MAX_DISTANCE) {
         step++;
         int nearest;
-        real d = nearest_on_ray(s, rays, t, &nearest);
+        real d = nearest_on_ray(s, rays, t, bound, &nearest);
         WORK(WORK_STEPS, 1);
-        FLOPS(MUL, 1);
+        FLOPS(MUL, 2);
         FLOPS(CMP, 2);
         if (d <= HIT_THRESHOLD(t)) return (hit){nearest, t, step};
         t += d;
+        bound = next_step_bound(d);
         FLOPS(ADD, 1);
     }
     return (hit){-1, MAX_DISTANCE, step};
@@ -132,18 +139,19 @@ real march_shadow(const scene *s, object_rays *rays, vec3 p, vec3 wi, real light
     object_rays_set_origin(rays, s, p);
     object_rays_set_dir(rays, s, wi);
     real res = 1;
-    real t = HIT_EPS;
+    real t = HIT_EPS, bound = INFINITY;
     for (int step = 0; step < MAX_STEPS && t < light_dist; step++) {
         int nearest;
-        real d = nearest_on_ray(s, rays, t, &nearest);
+        real d = nearest_on_ray(s, rays, t, bound, &nearest);
         WORK(WORK_STEPS, 1);
-        FLOPS(MUL, 2);
+        FLOPS(MUL, 3);
         FLOPS(CMP, 3);
         FLOPS(DIV, 1);
         FLOPS(ADD, 1);
         if (d <= HIT_THRESHOLD(t)) return 0;
         res = real_min(res, SHADOW_K * d / t);
         t += d;
+        bound = next_step_bound(d);
     }
     return res;
 }

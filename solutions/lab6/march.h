@@ -10,22 +10,24 @@ typedef struct {
     int steps; /* steps taken */
 } hit;
 
-/* One ray in the object spaces of all shapes of one kind, as a structure of
- * arrays: origin[c][i] and dir[c][i] are coordinate c in the space of the
- * scene's lanes[k] shape i (padding included). The ray passes shape i's centre
- * closest at t = closest_t[i], at squared distance closest_dist2[i], so the
- * squared distance from the centre at any t is
- * closest_dist2 + (t - closest_t)^2, a sum of squares without cancellation. */
+/* One ray in the object spaces of the eight shapes of one shape_block: lane j
+ * is the ray in the space of that block's shape j. It passes the shape's centre
+ * closest at t = closest_t, so the squared distance from the centre at t is
+ * closest_dist2 + (t - closest_t)^2, a sum of squares without cancellation.
+ * The early termination needs that less bound^2, kept here as gap2, and the
+ * bound twice, kept beside it so that the test loads from one place. */
 typedef struct {
-    float *origin[3], *dir[3];
-    float *closest_t, *closest_dist2;
-    float *storage;
-} lane_rays;
+    float closest_t[LANES];
+    float gap2[LANES];   /* closest_dist2 - bound * |bound|: -INF planes, +INF padding */
+    float bound2[LANES]; /* 2 * bound: its sign bit marks the padding lanes */
+    float origin[3][LANES], dir[3][LANES];
+} ray_block;
 
-/* One ray seen from every shape. A point at t is origin + t * dir, with no
- * matrix in the loop: rotation and translation preserve t. */
+/* One ray seen from every shape, block by block as in scene.lanes. A point at t
+ * is origin + t * dir, with no matrix in the loop: rotation and translation
+ * preserve t. */
 typedef struct {
-    lane_rays of_kind[KIND_COUNT];
+    ray_block *of_kind[KIND_COUNT];
 } object_rays;
 
 int object_rays_init(object_rays *rays, const scene *s); /* 0, or -1 out of memory */

@@ -1,4 +1,5 @@
-/* scene.c: scene_desc -> one array of shapes per kind. */
+/* scene.c: scene_desc -> one array of shapes per kind, and its blocks of eight. */
+#include <stdint.h>
 #include <stdlib.h>
 
 #include "normal_fd.h"
@@ -22,35 +23,77 @@ static int params_of(shape_kind kind, const shape_params *a, float out[4])
     }
 }
 
-/* Fills the structure of arrays of one kind from its shape list. */
+typedef struct {
+    float key;
+    int index;
+} keyed;
+
+static int keyed_compare(const void *a, const void *b)
+{
+    const keyed *x = a, *y = b;
+    if (x->key != y->key) return x->key < y->key ? -1 : 1;
+    return (x->index > y->index) - (x->index < y->index);
+}
+
+/* Orders the shapes so that each block of eight holds neighbours: sort the
+ * centres along their widest axis, cut at a multiple of eight near the median,
+ * and recurse into both sides. A block is skipped only when all eight of its
+ * shapes are far from the ray, and a ray is near few places at a time. */
+static void order_by_space(const shape *items, int *order, int n, keyed *scratch)
+{
+    if (n <= LANES) return;
+    vec3 lo = items[order[0]].position, hi = lo;
+    for (int i = 1; i < n; i++) {
+        vec3 c = items[order[i]].position;
+        lo = v3(real_min(lo.x, c.x), real_min(lo.y, c.y), real_min(lo.z, c.z));
+        hi = v3(real_max(hi.x, c.x), real_max(hi.y, c.y), real_max(hi.z, c.z));
+    }
+    vec3 size = v3_sub(hi, lo);
+    int axis = size.x >= size.y && size.x >= size.z ? 0 : size.y >= size.z ? 1 : 2;
+    for (int i = 0; i < n; i++) {
+        vec3 c = items[order[i]].position;
+        scratch[i] = (keyed){axis == 0 ? c.x : axis == 1 ? c.y : c.z, order[i]};
+    }
+    qsort(scratch, (size_t)n, sizeof *scratch, keyed_compare);
+    for (int i = 0; i < n; i++) order[i] = scratch[i].index;
+    int left = (n / 2 + LANES - 1) / LANES * LANES;
+    order_by_space(items, order, left, scratch);
+    order_by_space(items, order + left, n - left, scratch);
+}
+
+/* Fills the blocks of one kind from its shape list, neighbours together. */
 static int lanes_build(shape_lanes *l, shape_kind kind, const shape_list *shapes)
 {
-    enum { FIELDS = 9 + 3 + 1 + 4 };
     l->count = shapes->count;
-    l->padded = (shapes->count + LANES - 1) / LANES * LANES;
-    size_t n = (size_t)(l->padded ? l->padded : LANES);
-    l->storage = aligned_alloc(32, FIELDS * n * sizeof(float));
-    l->id = calloc(n, sizeof(int));
-    if (!l->storage || !l->id) return -1;
-    for (int f = 0; f < 9; f++) l->rotation[f] = l->storage + f * n;
-    for (int f = 0; f < 3; f++) l->position[f] = l->storage + (9 + f) * n;
-    l->bound = l->storage + 12 * n;
-    for (int f = 0; f < 4; f++) l->param[f] = l->storage + (13 + f) * n;
-    for (size_t i = 0; i < n; i++) {
-        int real_shape = (int)i < shapes->count;
-        const shape *sh = &shapes->items[real_shape ? i : 0];
+    l->blocks = (shapes->count + LANES - 1) / LANES;
+    size_t n = (size_t)(l->blocks ? l->blocks : 1) * LANES;
+    l->block = aligned_alloc(32, n / LANES * sizeof(shape_block));
+    int *order = malloc(n * sizeof *order);
+    keyed *scratch = malloc(n * sizeof *scratch);
+    int ok = l->block && order && scratch;
+    if (ok) {
+        for (int i = 0; i < shapes->count; i++) order[i] = i;
+        order_by_space(shapes->items, order, shapes->count, scratch);
+    }
+    for (size_t i = 0; ok && i < n; i++) {
+        shape_block *b = &l->block[i / LANES];
+        int j = (int)(i % LANES), real_shape = (int)i < shapes->count;
+        int index = real_shape ? order[i] : 0;
+        const shape *sh = &shapes->items[index];
         float param[4] = {1, 1, 1, 1}; /* padding: any finite shape will do */
         if (real_shape) params_of(kind, &sh->params, param);
         for (int f = 0; f < 9; f++)
-            l->rotation[f][i] = real_shape ? sh->world_to_object.m[f / 3][f % 3] : f % 4 == 0;
-        l->position[0][i] = real_shape ? sh->position.x : 0;
-        l->position[1][i] = real_shape ? sh->position.y : 0;
-        l->position[2][i] = real_shape ? sh->position.z : 0;
-        l->bound[i] = real_shape ? sh->bound_radius : -INFINITY;
-        for (int f = 0; f < 4; f++) l->param[f][i] = param[f];
-        l->id[i] = real_shape ? sh->id : -1;
+            b->rotation[f][j] = real_shape ? sh->world_to_object.m[f / 3][f % 3] : f % 4 == 0;
+        b->position[0][j] = real_shape ? sh->position.x : 0;
+        b->position[1][j] = real_shape ? sh->position.y : 0;
+        b->position[2][j] = real_shape ? sh->position.z : 0;
+        b->bound[j] = real_shape ? sh->bound_radius : -INFINITY;
+        for (int f = 0; f < 4; f++) b->param[f][j] = param[f];
+        b->order[j] = real_shape ? (int)kind << 24 | index : INT32_MAX;
     }
-    return 0;
+    free(order);
+    free(scratch);
+    return ok ? 0 : -1;
 }
 
 scene *scene_build(const scene_desc *d)
@@ -59,6 +102,11 @@ scene *scene_build(const scene_desc *d)
     if (!s) return NULL;
     int count[KIND_COUNT] = {0};
     for (int i = 0; i < d->object_count; i++) count[d->objects[i].kind]++;
+    for (int k = 0; k < KIND_COUNT; k++)
+        if (count[k] >= 1 << 24) { /* shape_block.order keeps 24 bits of index */
+            free(s);
+            return NULL;
+        }
     s->slot = calloc((size_t)(d->object_count ? d->object_count : 1), sizeof(int));
     if (!s->slot) {
         free(s);
@@ -100,8 +148,7 @@ void scene_free(scene *s)
     free(s->slot);
     for (int k = 0; k < KIND_COUNT; k++) {
         free(s->of_kind[k].items);
-        free(s->lanes[k].storage);
-        free(s->lanes[k].id);
+        free(s->lanes[k].block);
     }
     free(s);
 }

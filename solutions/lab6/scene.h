@@ -1,5 +1,5 @@
-/* scene.h: shapes grouped by kind, and per kind a structure of arrays from
- * which the vector march loads eight shapes at a time. */
+/* scene.h: shapes grouped by kind, and per kind blocks of eight shapes as a
+ * structure of arrays, from which the vector march loads eight at a time. */
 #ifndef SCENE_H
 #define SCENE_H
 
@@ -25,24 +25,29 @@ typedef struct {
 
 #define LANES 8 /* floats in one AVX2 register */
 
-/* One kind's shapes as a structure of arrays, for the vector march: field f of
- * shape i is f[i], so eight neighbouring shapes load into one register. The
- * arrays are padded to a multiple of LANES with shapes that can never be the
- * nearest (their bound is -INFINITY), so no loop needs a scalar tail. */
+/* Eight shapes of one kind as a structure of arrays, for the vector march:
+ * field f of lane j is f[j], so one aligned load fills a register with eight
+ * shapes. A kind's last block is padded with shapes that can never be the
+ * nearest (bound -INFINITY), so no loop needs a scalar tail. */
+typedef struct {
+    float rotation[9][LANES]; /* world_to_object, row-major */
+    float position[3][LANES]; /* world space */
+    float bound[LANES];       /* enclosing radius (INFINITY for planes, -INFINITY padding) */
+    float param[4][LANES];    /* the kind's params in shape_params order */
+    int order[LANES];         /* kind << 24 | index in of_kind: the search order of ties */
+} shape_block;
+
+/* One kind's shapes in blocks of eight. Neighbours share a block (scene.c), so
+ * that a ray far from a part of the scene skips its blocks whole. */
 typedef struct {
     int count;          /* real shapes */
-    int padded;         /* count rounded up to a multiple of LANES */
-    float *rotation[9]; /* world_to_object, row-major */
-    float *position[3]; /* world space */
-    float *bound;       /* enclosing radius (INFINITY for planes, -INFINITY padding) */
-    float *param[4];    /* the kind's params in shape_params order */
-    int *id;            /* index in the scene file */
-    float *storage;     /* the one aligned allocation behind the arrays */
+    int blocks;         /* count / LANES, rounded up */
+    shape_block *block; /* one aligned allocation */
 } shape_lanes;
 
 struct scene {
     shape_list of_kind[KIND_COUNT]; /* all shapes of one kind, in file order */
-    shape_lanes lanes[KIND_COUNT];  /* the same shapes for the vector march */
+    shape_lanes lanes[KIND_COUNT];  /* the same shapes in blocks, for the vector march */
     const object_desc *objects;     /* by file index: kind and material for shading */
     int *slot;                      /* by file index: position in of_kind[kind] */
     int object_count;
