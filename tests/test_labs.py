@@ -88,3 +88,23 @@ def test_lab6_solution_marches_with_256_bit_vectors() -> None:
 
 def test_lab6_check_finds_no_vectors_in_its_starting_point() -> None:
     assert ymm_instructions(BUILD / "solution5" / "render") == 0
+
+
+def test_lab_readmes_quote_the_grading_targets_of_tolerances_toml() -> None:
+    """Each lab README names the handout targets; they must be the ones the grader uses."""
+    import tomllib
+
+    labs = tomllib.loads((REPO / "grader" / "tolerances.toml").read_text())["labs"]
+    checked = 0
+    for n, rules in labs.items():
+        readme = (REPO / "labs" / f"lab{n}" / "README.md").read_text()
+        for key in ("speed_target", "work_target_ratio"):
+            quoted = re.findall(rf"`{key} = ([0-9.]+)`", readme)
+            if key in rules:
+                assert quoted, f"labs/lab{n}/README.md does not quote {key}"
+            for value in quoted:
+                assert float(value) == rules[key], (
+                    f"labs/lab{n}/README.md says {key} = {value}, "
+                    f"grader/tolerances.toml has {rules[key]}")
+                checked += 1
+    assert checked >= 5

@@ -73,7 +73,9 @@ static int lanes_build(shape_lanes *l, shape_kind kind, const shape_list *shapes
     int ok = l->block && order && scratch;
     if (ok) {
         for (int i = 0; i < shapes->count; i++) order[i] = i;
+#ifndef SHAPES_IN_FILE_ORDER /* a knob to measure what the order is worth */
         order_by_space(shapes->items, order, shapes->count, scratch);
+#endif
     }
     for (size_t i = 0; ok && i < n; i++) {
         shape_block *b = &l->block[i / LANES];
