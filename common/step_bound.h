@@ -15,7 +15,12 @@
 
 static inline real next_step_bound(real step)
 {
+#ifdef NO_STEP_BOUND /* a knob to measure what the bound is worth: search from infinity */
+    (void)step;
+    return INFINITY;
+#else
     return (2 + (real)0x1p-10) * step;
+#endif
 }
 
 #endif

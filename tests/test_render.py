@@ -7,6 +7,9 @@
   AOVs agree with each other (ids are -1 or object indices, misses have depth 100, ...).
 - Two runs give the same bytes; the JSON line reports a real render.
 - Every committed scene (scenes/*.json) renders without a non-finite pixel.
+- Skipped work changes no byte: stage 4 renders stage 3's bytes, and the stages with a
+  knob that turns a skip off (-DNO_STEP_BOUND, -DSHAPES_IN_FILE_ORDER) render the same
+  bytes with it.
 
 The paper renders are started together, as many at a time as there are cores, the first
 time one of them is needed, so the whole file takes well under a minute on two cores.
@@ -15,6 +18,7 @@ time one of them is needed, so the whole file takes well under a minute on two c
 from __future__ import annotations
 
 import os
+import subprocess
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
@@ -22,8 +26,9 @@ import numpy as np
 import pytest
 
 from grader import compare, imageio
-from renderkit import (BUILD, COMMITTED_SCENES, PAPER_SCENES, REFERENCES, SMALL_SCENE,
-                       Renderer, json_line, renderer_for, run_render, scene_object_count)
+from renderkit import (BUILD, COMMITTED_SCENES, PAPER_SCENES, REFERENCES, RENDERER_NAMES,
+                       REPO, SMALL_SCENE, Renderer, json_line, renderer_for, run_render,
+                       scene_object_count)
 
 PAPER = sorted(PAPER_SCENES.glob("*.json")) if PAPER_SCENES.is_dir() else []
 PAPER_IDS = [p.stem for p in PAPER] or ["absent"]
@@ -161,3 +166,55 @@ def test_committed_scene_renders_finite(renderer: Renderer, scene: Path, tmp_pat
     assert info["hits"] > 0, "nothing was hit"
     bad = compare.nonfinite_count(imageio.read_pfm(out))
     assert bad == 0, f"{bad} pixels of the PFM are NaN or infinite"
+
+
+# ---- skipped work never changes a byte ----
+
+# Knobs that turn a stage's skipping off (-D...), and the stages that have them: the step
+# bound (common/step_bound.h, stages 4 and up) and stage 6's order of shapes in blocks.
+# Early termination only skips shapes that cannot be nearest, so with and without it the
+# pictures must be the same bytes, as must stage 4's and stage 3's.
+SKIP_KNOBS = [(stage, knob) for stage, knob in [
+    ("solution4", "NO_STEP_BOUND"), ("solution5", "NO_STEP_BOUND"),
+    ("solution6", "NO_STEP_BOUND"), ("solution6", "SHAPES_IN_FILE_ORDER")]
+    if stage in RENDERER_NAMES]
+SKIP_SCENES = [REPO / "scenes" / "mixed_90.json", REPO / "scenes" / "tori_50.json"] + (
+    [PAPER_SCENES / "all.json"] if (PAPER_SCENES / "all.json").is_file() else [])
+
+
+@pytest.fixture(scope="module")
+def knob_build(tmp_path_factory: pytest.TempPathFactory):
+    root = tmp_path_factory.mktemp("knobs")
+
+    def build(stage: str, knob: str) -> Renderer:
+        folder = root / knob
+        result = subprocess.run(["make", "-s", stage, f"BUILD={folder}",
+                                 f"EXTRA_CFLAGS=-D{knob}"], cwd=REPO, text=True,
+                                capture_output=True, timeout=300, check=False)
+        assert result.returncode == 0, f"make {stage} -D{knob} failed: {result.stderr}"
+        return Renderer(f"{stage}-{knob}", folder / stage / "render")
+
+    return build
+
+
+@pytest.mark.parametrize("stage,knob", SKIP_KNOBS, ids=[f"{s}-{k}" for s, k in SKIP_KNOBS])
+def test_skipping_work_changes_no_byte(knob_build, tmp_path: Path, stage: str,
+                                       knob: str) -> None:
+    without = knob_build(stage, knob)
+    for scene in SKIP_SCENES:
+        a, b = tmp_path / f"{scene.stem}-{stage}.ppm", tmp_path / f"{scene.stem}-{knob}.ppm"
+        json_line(_small(renderer_for(stage), scene, a))
+        json_line(_small(without, scene, b))
+        assert a.read_bytes() == b.read_bytes(), (
+            f"{stage} with -D{knob} renders {scene.name} differently: skipping work "
+            "changed the picture")
+
+
+def test_stage4_renders_the_bytes_of_stage3(tmp_path: Path) -> None:
+    for scene in COMMITTED_SCENES + PAPER:
+        out = {}
+        for stage in ("solution3", "solution4"):
+            out[stage] = tmp_path / f"{stage}-{scene.stem}.ppm"
+            json_line(_small(renderer_for(stage), scene, out[stage]))
+        assert out["solution3"].read_bytes() == out["solution4"].read_bytes(), (
+            f"{scene.name}: stage 4 (enclosing spheres, step bound) differs from stage 3")
