@@ -119,7 +119,8 @@ typedef struct {
     f8 dist;     /* lane by lane: the nearest distance seen */
     __m256i key; /* and its shape_block.order (INT32_MAX for none) */
     f8 best;     /* the smallest of dist, in every lane */
-    f8 p;        /* min(best, the step's bound), clamped to [FLT_MIN, FLT_MAX] */
+    f8 p;        /* min(best, the step's bound), clamped to [FLT_MIN, FLT_MAX] so that
+                  * p (2R + p) is never 0 * INF or INF - INF for a plane or a padding lane */
 } search;
 
 static inline void nearest_of_kind(const shape_lanes *l, const ray_block *rays,
