@@ -38,6 +38,7 @@ hit march_primary(const scene *s, ray r)
     while (step < MAX_STEPS && t < MAX_DISTANCE) {
         step++;
         int nearest;
+        // TODO(lab4): start the search from next_step_bound() of the step before (step_bound.h).
         real d = scene_distance(s, v3_madd(r.origin, r.dir, t), &nearest);
         WORK(WORK_STEPS, 1);
         FLOPS(MUL, 1);
