@@ -12,26 +12,6 @@
 
 #ifndef COUNT_FLOPS
 #error "the lab tests read the work counters: build them with -DCOUNT_FLOPS"
-static inline void expect_nearest_equals_full_evaluation(uint64_t seed, int count)
-{
-    scene_desc d;
-    scene *s = random_scene(&d, seed, count, ALL_KINDS, 6);
-    rng r = rng_seeded(seed * 11);
-    for (int i = 0; i < 4000; i++) {
-        vec3 p = v3((real)rng_uniform(&r, -10, 10), (real)rng_uniform(&r, -6, 6),
-                    (real)rng_uniform(&r, -4, 20));
-        int got_id, want_id;
-        real got = scene_distance(s, p, &got_id);
-        real want = brute_force_distance(s, d.object_count, p, &want_id);
-        cr_assert_eq(got, want, "at (%g, %g, %g): nearest distance %.9g, full evaluation "
-                     "%.9g", p.x, p.y, p.z, got, want);
-        cr_assert(got_id >= 0 && scene_object_distance(s, got_id, p) == want,
-                  "at (%g, %g, %g): object %d is not a nearest one (%d is)", p.x, p.y, p.z,
-                  got_id, want_id);
-    }
-    free_scene(s, &d);
-}
-
 #endif
 
 /* The work of one render of a scene file, counters zeroed first. */
@@ -87,21 +67,25 @@ static inline real brute_force_distance(const scene *s, int count, vec3 p, int *
     return best;
 }
 
-/* At random points around a random scene of all kinds: scene_distance() gives exactly
- * the minimum of the full evaluation, and a nearest object of it. */
-static inline void expect_nearest_equals_full_evaluation(uint64_t seed, int count);
+/* A point in the region where random_object() puts its objects, and around it. */
+static inline vec3 random_scene_point(rng *r)
+{
+    return v3((real)rng_uniform(r, -10, 10), (real)rng_uniform(r, -6, 6),
+              (real)rng_uniform(r, -4, 20));
+}
 
 static const shape_kind ALL_KINDS[] = {KIND_SPHERE, KIND_BOX, KIND_TORUS, KIND_CONE,
                                        KIND_OCTAHEDRON, KIND_PLANE};
 
+/* At random points around a random scene of all kinds: scene_distance() gives exactly
+ * the minimum of the full evaluation, and a nearest object of it. */
 static inline void expect_nearest_equals_full_evaluation(uint64_t seed, int count)
 {
     scene_desc d;
     scene *s = random_scene(&d, seed, count, ALL_KINDS, 6);
     rng r = rng_seeded(seed * 11);
     for (int i = 0; i < 4000; i++) {
-        vec3 p = v3((real)rng_uniform(&r, -10, 10), (real)rng_uniform(&r, -6, 6),
-                    (real)rng_uniform(&r, -4, 20));
+        vec3 p = random_scene_point(&r);
         int got_id, want_id;
         real got = scene_distance(s, p, &got_id);
         real want = brute_force_distance(s, d.object_count, p, &want_id);

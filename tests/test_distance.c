@@ -224,6 +224,22 @@ Test(transform, rotated_and_moved_equals_unrotated_at_origin)
     }
 }
 
+/* Objects a and b, alone in a scene each, have the same distances at 20 points near a. */
+static void expect_same_distances(rng *r, object_desc a, object_desc b, const char *what)
+{
+    scene_desc da, db;
+    scene *sa = build_scene(&da, &a, 1), *sb = build_scene(&db, &b, 1);
+    truth_obj t = truth_of(&a);
+    for (int i = 0; i < 20; i++) {
+        vec3 p = dv_to_vec3(random_point_near(r, &t, i));
+        real x = scene_object_distance(sa, 0, p), y = scene_object_distance(sb, 0, p);
+        cr_assert(fabs(x - y) <= distance_tolerance(&t, dv_of(p), y),
+                  "%s: %.9g, without: %.9g", what, x, y);
+    }
+    free_scene(sa, &da);
+    free_scene(sb, &db);
+}
+
 Test(transform, plane_ignores_position_and_rotation)
 {
     rng r = rng_seeded(410);
@@ -231,17 +247,7 @@ Test(transform, plane_ignores_position_and_rotation)
         object_desc a = random_object(&r, KIND_PLANE), b = a;
         b.position = v3(0, 0, 0);
         b.rotation = v3(0, 0, 0);
-        scene_desc da, db;
-        scene *sa = build_scene(&da, &a, 1), *sb = build_scene(&db, &b, 1);
-        truth_obj t = truth_of(&a);
-        for (int i = 0; i < 20; i++) {
-            vec3 p = dv_to_vec3(random_point_near(&r, &t, i));
-            real x = scene_object_distance(sa, 0, p), y = scene_object_distance(sb, 0, p);
-            cr_assert(fabs(x - y) <= distance_tolerance(&t, dv_of(p), y),
-                      "plane with position/rotation: %.9g, without: %.9g", x, y);
-        }
-        free_scene(sa, &da);
-        free_scene(sb, &db);
+        expect_same_distances(&r, a, b, "plane with position/rotation");
     }
 }
 
@@ -251,17 +257,7 @@ Test(transform, sphere_ignores_rotation)
     for (int o = 0; o < 100; o++) {
         object_desc a = random_object(&r, KIND_SPHERE), b = a;
         b.rotation = v3(0, 0, 0);
-        scene_desc da, db;
-        scene *sa = build_scene(&da, &a, 1), *sb = build_scene(&db, &b, 1);
-        truth_obj t = truth_of(&a);
-        for (int i = 0; i < 20; i++) {
-            vec3 p = dv_to_vec3(random_point_near(&r, &t, i));
-            real x = scene_object_distance(sa, 0, p), y = scene_object_distance(sb, 0, p);
-            cr_assert(fabs(x - y) <= distance_tolerance(&t, dv_of(p), y),
-                      "rotated sphere: %.9g, unrotated: %.9g", x, y);
-        }
-        free_scene(sa, &da);
-        free_scene(sb, &db);
+        expect_same_distances(&r, a, b, "rotated sphere");
     }
 }
 

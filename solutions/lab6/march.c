@@ -10,7 +10,6 @@
 
 #include "march.h"
 #include "params.h"
-#include "sdf.h"
 #include "sdf8.h"
 #include "step_bound.h"
 

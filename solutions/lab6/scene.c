@@ -64,7 +64,6 @@ static void order_by_space(const shape *items, int *order, int n, keyed *scratch
 /* Fills the blocks of one kind from its shape list, neighbours together. */
 static int lanes_build(shape_lanes *l, shape_kind kind, const shape_list *shapes)
 {
-    l->count = shapes->count;
     l->blocks = (shapes->count + LANES - 1) / LANES;
     size_t n = (size_t)(l->blocks ? l->blocks : 1) * LANES;
     l->block = aligned_alloc(32, n / LANES * sizeof(shape_block));

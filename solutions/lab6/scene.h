@@ -40,8 +40,7 @@ typedef struct {
 /* One kind's shapes in blocks of eight. Neighbours share a block (scene.c), so
  * that a ray far from a part of the scene skips its blocks whole. */
 typedef struct {
-    int count;          /* real shapes */
-    int blocks;         /* count / LANES, rounded up */
+    int blocks;         /* of_kind[kind].count / LANES, rounded up */
     shape_block *block; /* one aligned allocation */
 } shape_lanes;
 

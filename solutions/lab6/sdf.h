@@ -1,4 +1,5 @@
-/* sdf.h: distance functions and normals, inline; comparisons on squares.
+/* sdf.h: distance functions and normals, inline, one shape at a time: for the
+ * distance of one object and for normals (the march uses sdf8.h, eight at a time).
  *
  * Invariant of the sd_* family: each returns the EXACT signed Euclidean
  * distance from a point p in the shape's object space to its surface:
@@ -118,126 +119,6 @@ static inline real enclosing_radius(shape_kind kind, const shape_params *a)
     }
 }
 
-/* The closer_* family: given the minimum *best found so far, each lowers *best
- * to the shape's exact distance and returns 1 if that is smaller, else returns 0
- * and leaves *best alone. Since a < b <=> a^2 < b^2 for a, b >= 0, the test is
- * made on squared distances and the square root is taken only for a new
- * minimum. p is in object space. */
-
-/* After the test on squares: the root itself, and the final comparison in distances,
- * so that rounding in the squares can never let an equal distance win a tie. */
-static inline int lower_best(real d, real *best)
-{
-    FLOPS(SQRT, 1);
-    FLOPS(ADD, 1);
-    FLOPS(CMP, 1);
-    if (!(d < *best)) return 0;
-    *best = d;
-    return 1;
-}
-
-static inline int closer_plane(vec3 p, vec3 normal, real displacement, real *best)
-{
-    real d = sd_plane(p, normal, displacement);
-    FLOPS(CMP, 1);
-    if (!(d < *best)) return 0;
-    *best = d;
-    return 1;
-}
-
-static inline int closer_sphere(vec3 p, real radius, real *best)
-{
-    real reach = *best + radius; /* closer <=> |p| < best + radius */
-    real len2 = v3_length2(p);
-    FLOPS(ADD, 1);
-    FLOPS(MUL, 1);
-    FLOPS(CMP, 2);
-    if (!(reach > 0) || !(len2 < reach * reach)) return 0;
-    return lower_best(sqrt(len2) - radius, best);
-}
-
-static inline int closer_box(vec3 p, vec3 extents, real *best)
-{
-    vec3 q = v3_sub(v3_abs(p), extents);
-    real inside = real_min(v3_max_component(q), 0);
-    FLOPS(CMP, 3);
-    if (inside < 0) { /* p is inside: the distance is -depth, no root needed */
-        if (!(inside < *best)) return 0;
-        *best = inside;
-        return 1;
-    }
-    real out2 = v3_length2(v3_max(q, 0));
-    FLOPS(MUL, 1);
-    if (!(*best > 0) || !(out2 < *best * *best)) return 0;
-    return lower_best(sqrt(out2), best);
-}
-
-static inline int closer_torus(vec3 p, real r1, real r2, real *best)
-{
-    real qx = sqrt(p.x * p.x + p.z * p.z) - r1; /* this root is needed for qx itself */
-    real reach = *best + r2, d2 = qx * qx + p.y * p.y;
-    FLOPS(MUL, 2);
-    FLOPS(FMA, 2);
-    FLOPS(SQRT, 1);
-    FLOPS(ADD, 2);
-    FLOPS(CMP, 2);
-    if (!(reach > 0) || !(d2 < reach * reach)) return 0;
-    return lower_best(sqrt(d2) - r2, best);
-}
-
-static inline int closer_cone(vec3 p, real r1, real r2, real h, real *best)
-{
-    real qx = sqrt(p.x * p.x + p.z * p.z), qy = p.y;
-    real k2x = r2 - r1, k2y = 2 * h;
-    real cax = qx - real_min(qx, qy < 0 ? r1 : r2), cay = fabs(qy) - h;
-    real u = ((r2 - qx) * k2x + (h - qy) * k2y) / (k2x * k2x + k2y * k2y);
-    u = real_clamp(u, 0, 1);
-    real cbx = qx - r2 + k2x * u, cby = qy - h + k2y * u;
-    int inside = cbx < 0 && cay < 0;
-    real d2 = real_min(cax * cax + cay * cay, cbx * cbx + cby * cby);
-    real b = *best;
-    FLOPS(MUL, 5);
-    FLOPS(FMA, 6);
-    FLOPS(ADD, 9);
-    FLOPS(DIV, 1);
-    FLOPS(SQRT, 1);
-    FLOPS(CMP, 9);
-    /* outside: d = sqrt(d2) < b <=> b > 0 and d2 < b^2;
-     * inside:  d = -sqrt(d2) < b <=> b > 0 or d2 > b^2 */
-    if (inside ? !(b > 0 || d2 > b * b) : !(b > 0 && d2 < b * b)) return 0;
-    return lower_best(inside ? -sqrt(d2) : sqrt(d2), best);
-}
-
-static inline int closer_octahedron(vec3 p, real s, real *best)
-{
-    p = v3_abs(p);
-    real m = p.x + p.y + p.z - s;
-    FLOPS(ADD, 3);
-    FLOPS(CMP, 3);
-    FLOPS(MUL, 3);
-    vec3 q;
-    if (3 * p.x < m)
-        q = p;
-    else if (3 * p.y < m)
-        q = v3(p.y, p.z, p.x);
-    else if (3 * p.z < m)
-        q = v3(p.z, p.x, p.y);
-    else { /* the plane distance needs no root */
-        real d = m * (real)0.57735027;
-        FLOPS(MUL, 1);
-        if (!(d < *best)) return 0;
-        *best = d;
-        return 1;
-    }
-    real k = real_clamp((real)0.5 * (q.z - q.y + s), 0, s);
-    real d2 = v3_length2(v3(q.x, q.y - s + k, q.z - k));
-    FLOPS(ADD, 4);
-    FLOPS(MUL, 2);
-    FLOPS(CMP, 3);
-    if (!(*best > 0) || !(d2 < *best * *best)) return 0;
-    return lower_best(sqrt(d2), best);
-}
-
 /* Analytic normals: the normalised gradient of each sd_*, in object space.
  * Where the gradient is undefined (an axis, a centre) any unit vector is as
  * good as another; these pick one instead of dividing by zero. */
@@ -320,20 +201,6 @@ static inline real shape_distance(shape_kind kind, const shape *sh, vec3 p)
     case KIND_TORUS: return sd_torus(p, a->torus.r1, a->torus.r2);
     case KIND_CONE: return sd_cone(p, a->cone.r1, a->cone.r2, a->cone.h);
     default: return sd_octahedron(p, a->octahedron.s);
-    }
-}
-
-/* closer_* for a shape of kind `kind` at object-space point p. */
-static inline int shape_closer(shape_kind kind, const shape *sh, vec3 p, real *best)
-{
-    const shape_params *a = &sh->params;
-    switch (kind) {
-    case KIND_PLANE: return closer_plane(p, a->plane.normal, a->plane.displacement, best);
-    case KIND_SPHERE: return closer_sphere(p, a->sphere.radius, best);
-    case KIND_BOX: return closer_box(p, a->box.extents, best);
-    case KIND_TORUS: return closer_torus(p, a->torus.r1, a->torus.r2, best);
-    case KIND_CONE: return closer_cone(p, a->cone.r1, a->cone.r2, a->cone.h, best);
-    default: return closer_octahedron(p, a->octahedron.s, best);
     }
 }
 

@@ -85,8 +85,7 @@ Test(lab6, padding_lanes_never_win_and_the_tail_shape_counts)
         rng r = rng_seeded(66);
         int ninth_nearest = 0;
         for (int i = 0; i < 3000; i++) {
-            vec3 p = v3((real)rng_uniform(&r, -10, 10), (real)rng_uniform(&r, -6, 6),
-                        (real)rng_uniform(&r, -4, 20));
+            vec3 p = random_scene_point(&r);
             int got_id, want_id;
             real got = scene_distance(s, p, &got_id);
             real want = brute_force_distance(s, d.object_count, p, &want_id);
