@@ -123,9 +123,14 @@ def _calibration(session: Session, out: Path) -> dict[str, Any]:
     return calibration
 
 
+def _speedups(rows: dict[str, dict[str, Any]]) -> list[float]:
+    """The measured speedups of the rows (a row without a speed measurement has none)."""
+    return [float(r["speedup"]) for r in rows.values() if r.get("speedup") not in ("", None)]
+
+
 def histogram(rows: dict[str, dict[str, Any]], path: Path, lab: int, target: float | None
               ) -> Path | None:
-    values = [float(r["speedup"]) for r in rows.values() if r.get("speedup") not in ("", None)]
+    values = _speedups(rows)
     if not values:
         return None
     import matplotlib
@@ -142,11 +147,10 @@ def histogram(rows: dict[str, dict[str, Any]], path: Path, lab: int, target: flo
     ax.set_ylabel("submissions")
     ax.set_title(f"lab {lab}: {len(values)} submissions with a speed measurement")
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=120)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120)
     plt.close(fig)
-    tmp.replace(path)
-    return path
+    return imageio.atomic_write_bytes(path, buffer.getvalue())
 
 
 def summary(rows: dict[str, dict[str, Any]]) -> dict[str, Any]:
@@ -154,8 +158,7 @@ def summary(rows: dict[str, dict[str, Any]]) -> dict[str, Any]:
     for row in rows.values():
         statuses[row["status"]] = statuses.get(row["status"], 0) + 1
     scores = [float(r["score"]) for r in rows.values()]
-    speedups = [float(r["speedup"]) for r in rows.values() if r.get("speedup") not in ("",
-                                                                                      None)]
+    speedups = _speedups(rows)
     out: dict[str, Any] = {"submissions": len(rows), "statuses": statuses}
     if scores:
         out["score"] = {"mean": statistics.mean(scores), "median": statistics.median(scores),

@@ -13,12 +13,15 @@ Per submission, in order, each step ending the grade when it fails:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import signal
+import subprocess
 import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -113,6 +116,8 @@ class Session:
         self._solution_work: dict[str, float] = {}
         self._refs: dict[str, tuple[np.ndarray, str]] = {}
         self._starter_pics: dict[str, np.ndarray] = {}
+        self._starter_sources: dict[str, bytes] = {}  # what a submission lacks comes from here
+        self._starter_ymm: tuple[set[str], int] | None = None  # common/ names, starter's count
         t = rules.timing
         self.timing_rules = replace(
             t, warmup=t.warmup if settings.warmup is None else settings.warmup,
@@ -145,6 +150,7 @@ class Session:
             raise FileNotFoundError(f"lab {self.lab}: no starter (labs/lab{self.lab} or "
                                     f"solutions/lab{self.lab - 1})")
         self.log(f"building the starter of lab {self.lab} from {starter_dir}")
+        self._starter_sources = build.read_sources(starter_dir)
         folder = f"labs/{self.target}"
         starter = build.trusted(self.layout, self.cache, folder, self.target, starter_dir)
         solution_dir = self.layout.solution_dir(self.lab)
@@ -197,8 +203,6 @@ class Session:
 
     def _trusted_work(self, render: Path, scene: Scene, metric: str) -> float:
         width, height = self._count_size()
-        import subprocess
-
         run = subprocess.run([str(render), str(scene.path), "-W", str(width), "-H",
                               str(height)], capture_output=True, text=True, check=True)
         return work_value(metric, _metrics(run.stdout))
@@ -249,8 +253,7 @@ class Session:
 
     def _alternate(self, renders: dict[str, Path], scene: Scene, run_dir: Path
                    ) -> measure.Timing:
-        files.write_fresh(run_dir / "scene.json", scene.path.read_bytes())
-        argv = ["scene.json", "-W", str(scene.width), "-H", str(scene.height)]
+        argv = _stage_scene(run_dir, scene)
 
         def runner(render: Path) -> measure.Runner:
             return lambda: self.sandbox.run([str(render), *argv], run_dir, self.run_limits)
@@ -329,30 +332,33 @@ class Session:
 
     def _fill_from_starter(self, sub: Submission, messages: list[str]) -> None:
         """Starter files the submission lacks are taken from the starter, with a note."""
-        starter_dir = self.layout.starter_dir(self.lab)
-        if starter_dir is None:
-            return
-        missing = {k: v for k, v in build.read_sources(starter_dir).items()
-                   if k not in sub.sources}
+        missing = {k: v for k, v in self._starter_sources.items() if k not in sub.sources}
         if missing:
             sub.sources = {**sub.sources, **missing}
             messages.append("not in the submission, taken from the starter: "
                             + ", ".join(sorted(missing)))
 
     def _ymm(self, disassembly: str, dirs: dict[str, Path]) -> dict[str, Any]:
-        exclude = static.common_functions(self.layout.root / "common")
+        exclude, base = self._starter_ymm or self._count_starter_ymm(dirs)
         counts = static.ymm_by_function(disassembly, exclude)
-        assert self.trusted is not None
-        starter_dump = self.sandbox.run(
-            ["objdump", "-d", "--no-show-raw-insn",
-             str(_install(dirs, "starter", self.trusted.starter.render))], dirs["run"],
-            self.build_limits, output_cap=64 << 20)
-        base = sum(static.ymm_by_function(starter_dump.stdout, exclude).values())
         total = sum(counts.values())
         need = max(self.lab_rules.ymm_min, 2 * base)
         top = sorted(counts.items(), key=lambda kv: -kv[1])[:6]
         return {"metric": "ymm", "count": total, "starter_count": base, "needed": need,
                 "functions": dict(top), "fraction": 1.0 if total >= need else 0.0}
+
+    def _count_starter_ymm(self, dirs: dict[str, Path]) -> tuple[set[str], int]:
+        """common/'s function names and the starter's ymm count, kept once objdump has read
+        the starter: they are the same for every submission."""
+        assert self.trusted is not None
+        exclude = static.common_functions(self.layout.root / "common")
+        starter_dump = static.disassemble(
+            self.sandbox, _install(dirs, "starter", self.trusted.starter.render), dirs["run"],
+            self.build_limits)
+        counted = exclude, sum(static.ymm_by_function(starter_dump.stdout, exclude).values())
+        if starter_dump.ok:
+            self._starter_ymm = counted
+        return counted
 
     def _correctness(self, report: dict[str, Any], binary: build.Binary, tree: Path,
                      run_dir: Path, out_dir: Path) -> str | None:
@@ -394,12 +400,9 @@ class Session:
         entry: dict[str, Any] = {"scene": scene.name, "size": scene.size,
                                  "hidden": scene.hidden, "timing": scene.timing,
                                  "passed": False, "run_status": "OK"}
-        files.write_fresh(run_dir / "scene.json", scene.path.read_bytes())
         out = run_dir / "out.ppm"
-        with_flip = self.settings.flip
-        result = self.sandbox.run([str(render), "scene.json", "-W", str(scene.width), "-H",
-                                   str(scene.height), "-o", "out.ppm"], run_dir,
-                                  self.run_limits)
+        result = self.sandbox.run([str(render), *_stage_scene(run_dir, scene), "-o",
+                                   "out.ppm"], run_dir, self.run_limits)
         entry["run"] = result.describe()
         entry["seconds_wall"] = round(result.wall_s, 4)
         if not result.ok:
@@ -418,11 +421,15 @@ class Session:
         finally:
             _remove(out)
         reference, source = self.reference(scene)
+
+        def expected_of(against: str) -> np.ndarray:
+            return reference if against == "baseline" else self.starter_picture(scene)
+
         checks = []
         for tier in self.lab_rules.tiers:
-            expected = reference if tier.against == "baseline" else self.starter_picture(scene)
-            result_cmp = compare(expected, image, tier.threshold, tier.max_bad_fraction,
-                                 with_flip=with_flip and tier.against == "baseline")
+            result_cmp = compare(expected_of(tier.against), image, tier.threshold,
+                                 tier.max_bad_fraction,
+                                 with_flip=self.settings.flip and tier.against == "baseline")
             result_cmp["tier"] = tier.name
             result_cmp["against"] = tier.against
             checks.append(result_cmp)
@@ -444,10 +451,9 @@ class Session:
                 reason += (f"; first bad pixel (x={bad['x']}, y={bad['y']}) expected "
                            f"{tuple(bad['expected'])}, got {tuple(bad['got'])}")
             if first["size"] == first["ref_size"]:
-                expected = reference if first["against"] == "baseline" else \
-                    self.starter_picture(scene)
                 prefix = out_dir / f"{scene.name.replace('/', '_')}_{scene.size}"
-                diff, errmap = write_diff_images(expected, image, prefix, first["threshold"])
+                diff, errmap = write_diff_images(expected_of(first["against"]), image, prefix,
+                                                 first["threshold"])
                 entry["diff"] = str(diff)
                 entry["errmap"] = str(errmap)
                 reason += f"; see {diff.name} and {errmap.name}"
@@ -459,14 +465,12 @@ class Session:
         metric = self.lab_rules.work_metric
         if metric is None or metric == "ymm":
             return None
-        width, height = self._count_size()
         ratios = []
         per_scene: dict[str, Any] = {}
         ref_ratios = []
         for scene in self.timing_scenes:
-            files.write_fresh(run_dir / "scene.json", scene.path.read_bytes())
-            result = self.sandbox.run([str(binary.count), "scene.json", "-W", str(width),
-                                       "-H", str(height)], run_dir, self.run_limits)
+            argv = _stage_scene(run_dir, scene, self._count_size())
+            result = self.sandbox.run([str(binary.count), *argv], run_dir, self.run_limits)
             if not result.ok:
                 report["messages"].append(f"counting build on {scene.label}: "
                                           f"{result.describe()}")
@@ -510,12 +514,13 @@ class Session:
         speedups, targets = [], []
         floor, fraction = self.rules.speed_floor, self.rules.reference_fraction
         by_label = {row["scene"] + " " + row["size"]: row for row in report["scenes"]}
+        renders = {"student": binary.render, "starter": starter}
+        if solution is not None:
+            renders["solution"] = solution
+        gated = bool((report["unit_tests"].get("lesson") or {}).get("failed"))
         try:
             with measure.exclusive():
                 for scene in self.timing_scenes:
-                    renders = {"student": binary.render, "starter": starter}
-                    if solution is not None:
-                        renders["solution"] = solution
                     self.log(f"timing {report['submission']} on {scene.label}")
                     timing = self._alternate(renders, scene, dirs["run"])
                     speedup = timing.speedup("student", "starter")
@@ -531,7 +536,6 @@ class Session:
                     row = by_label[scene.label]
                     row["time"] = {k: timing.best(k) for k in timing.samples}
                     row["measure"] = timing.as_dict()
-                    gated = bool((report["unit_tests"].get("lesson") or {}).get("failed"))
                     row.update(speedup=speedup, reference_speedup=reference, target=target,
                                unstable=timing.unstable,
                                speed_points=0.0 if gated else self.lab_rules.points["speed"]
@@ -588,23 +592,29 @@ class Session:
 
 # ---- sandbox folders ---------------------------------------------------------------------
 
-def _sandbox_dirs(sandbox: Sandbox) -> Any:
-    import contextlib
+@contextlib.contextmanager
+def _sandbox_dirs(sandbox: Sandbox) -> Iterator[dict[str, Path]]:
+    top = Path(tempfile.mkdtemp(prefix="grade-", dir=sandbox.base))
+    os.chmod(top, 0o711)  # the sandbox user may pass through, not list
+    try:
+        dirs = {"top": top, "src": top / "src", "run": sandbox.own(top / "run"),
+                "bin": top / "bin"}
+        dirs["bin"].mkdir(mode=0o755)
+        yield dirs
+    finally:
+        sandbox.kill_leftovers()
+        files.remove_tree(top)
 
-    @contextlib.contextmanager
-    def manager() -> Any:
-        top = Path(tempfile.mkdtemp(prefix="grade-", dir=sandbox.base))
-        os.chmod(top, 0o711)  # the sandbox user may pass through, not list
-        try:
-            dirs = {"top": top, "src": top / "src", "run": sandbox.own(top / "run"),
-                    "bin": top / "bin"}
-            dirs["bin"].mkdir(mode=0o755)
-            yield dirs
-        finally:
-            sandbox.kill_leftovers()
-            files.remove_tree(top)
 
-    return manager()
+def _stage_scene(run_dir: Path, scene: Scene, size: tuple[int, int] | None = None
+                 ) -> list[str]:
+    """Copy the scene into the run folder as scene.json; the renderer's arguments for it.
+
+    size: the picture's (width, height), when not the scene's own (the counting runs).
+    """
+    width, height = size or (scene.width, scene.height)
+    files.write_fresh(run_dir / "scene.json", scene.path.read_bytes())
+    return ["scene.json", "-W", str(width), "-H", str(height)]
 
 
 def _install(dirs: dict[str, Path], name: str, render: Path) -> Path:

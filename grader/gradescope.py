@@ -12,7 +12,6 @@ work, each with its points, and a leaderboard of speedups. SPHERE_AUTOGRADER_ROO
 
 from __future__ import annotations
 
-import json
 import shutil
 import tempfile
 import time
@@ -22,10 +21,11 @@ from typing import Any
 
 from rich.console import Console
 
-from grader import extract, imageio, sandbox
+from grader import extract, sandbox
 from grader import report as reports
 from grader.config import PACKAGE, Layout, Rules, common_names
 from grader.grade import Session, Settings, environment
+from grader.scenes import copy_paper_scenes
 
 SETUP = """#!/usr/bin/env bash
 # Gradescope runs this once, as root, when it builds the autograder image.
@@ -72,13 +72,7 @@ def _copy_repo(layout: Layout, lab: int, dest: Path, public: list[str]) -> None:
     for folder in {layout.baseline_dir(), layout.solution_dir(lab)}:
         if folder is not None:
             shutil.copytree(folder, dest / "solutions" / folder.name)
-    paper = layout.paper_dir()
-    if paper is not None:
-        (dest / "scenes" / "paper").mkdir(parents=True, exist_ok=True)
-        for name in public:
-            if name.startswith("paper/"):
-                shutil.copy2(paper / f"{name.removeprefix('paper/')}.json",
-                             dest / "scenes" / "paper")
+    copy_paper_scenes(layout, public, dest)
 
 
 def package(layout: Layout, rules: Rules, lab: int, output: Path | None = None) -> Path:
@@ -190,11 +184,9 @@ def autograde(layout: Layout, rules: Rules, lab: int, root: Path, settings: Sett
         failure = {"score": 0, "execution_time": int(time.monotonic() - started),
                    "output": f"The autograder failed: {error}. Please tell the staff.",
                    "visibility": "visible", "tests": []}
-        imageio.atomic_write_bytes(out / "results.json", json.dumps(failure).encode())
+        reports.write_json(out / "results.json", failure)
         raise
     reports.write_json(out / "report.json", rep)
-    data = results(rep, time.monotonic() - started)
-    imageio.atomic_write_bytes(out / "results.json",
-                               reports.to_json(data).encode())
+    reports.write_json(out / "results.json", results(rep, time.monotonic() - started))
     reports.print_report(rep, console)
     return 0

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from grader import build, refs
 from grader.config import PACKAGE, Layout, Rules
-from grader.scenes import public_scenes
+from grader.scenes import copy_paper_scenes, public_scenes
 
 SKIP_TOP = {".git", "build", ".venv", "node_modules", ".ci", ".pytest_cache"}
 
@@ -44,8 +44,7 @@ def excluded(name: str, lab: int) -> bool:
         return True
     if parts[0] == "solutions" or name == "grader/hidden.toml":
         return True
-    if parts[:2] == ("grader", "tests") or parts[:2] in (("grader", "refs"),
-                                                        ("grader", "starter")):
+    if parts[:2] in (("grader", "tests"), ("grader", "refs"), ("grader", "starter")):
         return True
     if len(parts) > 1 and parts[0] in ("labs", "tests"):
         match = re.fullmatch(r"lab(\d+)", parts[1])
@@ -85,13 +84,7 @@ def stage(layout: Layout, rules: Rules, lab: int, dest: Path,
     if not (dest / "labs" / f"lab{lab}").is_dir():
         shutil.copytree(pristine, dest / "labs" / f"lab{lab}")
     chosen = public_scenes(layout, rules, scenes, size=size)
-    paper_names = [s for s in rules.public if s.startswith("paper/")]
-    paper = layout.paper_dir()
-    if paper is not None and paper_names:
-        (dest / "scenes" / "paper").mkdir(parents=True, exist_ok=True)
-        for name in paper_names:
-            shutil.copy2(paper / f"{name.removeprefix('paper/')}.json",
-                         dest / "scenes" / "paper")
+    copy_paper_scenes(layout, list(rules.public), dest)
     baseline_dir = layout.baseline_dir()
     if baseline_dir is None:
         raise FileNotFoundError("solutions/lab1 is needed to render the references")

@@ -82,6 +82,35 @@ def _positive_int(token: bytes, what: str, path: PathLike) -> int:
     return value
 
 
+def _header(data: bytes, magic: bytes, kind: str, path: PathLike
+            ) -> tuple[int, int, bytes, int]:
+    """Width, height, the fourth header token and the pixel offset of a Netpbm-style file.
+
+    The magic is checked before the header is split (a clear message for a wrong format)
+    and again as a token (it must stand alone: b"P61 1 255" is not a PPM).
+    """
+    if data[:2] != magic:
+        raise ValueError(f"{path}: not a {kind} (magic {data[:2]!r}, expected {magic!r})")
+    tokens, offset = _header_tokens(data, 4, path)
+    if tokens[0] != magic:
+        raise ValueError(f"{path}: not a {kind} (magic {tokens[0]!r}, expected {magic!r})")
+    width = _positive_int(tokens[1], "width", path)
+    height = _positive_int(tokens[2], "height", path)
+    return width, height, tokens[3], offset
+
+
+def _pixels(data: bytes, offset: int, width: int, height: int, channel_bytes: int,
+            path: PathLike) -> bytes:
+    """The bytes of width x height RGB pixels from offset; ValueError when they are short."""
+    expected = width * height * 3 * channel_bytes
+    pixels = data[offset:offset + expected]
+    if len(pixels) < expected:
+        raise ValueError(
+            f"{path}: truncated pixel data ({len(pixels)} of {expected} bytes "
+            f"for {width}x{height})")
+    return pixels
+
+
 def _check_rgb(img: np.ndarray, dtype: type, path: PathLike) -> None:
     if img.ndim != 3 or img.shape[2] != 3:
         raise ValueError(f"{path}: expected an H x W x 3 array, got shape {img.shape}")
@@ -96,22 +125,11 @@ def decode_ppm(data: bytes, path: PathLike = "<bytes>") -> np.ndarray:
 
     Bytes after the first image are ignored, as Netpbm allows several images in one stream.
     """
-    if data[:2] != b"P6":
-        raise ValueError(f"{path}: not a binary PPM (magic {data[:2]!r}, expected b'P6')")
-    tokens, offset = _header_tokens(data, 4, path)
-    if tokens[0] != b"P6":
-        raise ValueError(f"{path}: not a binary PPM (magic {tokens[0]!r}, expected b'P6')")
-    width = _positive_int(tokens[1], "width", path)
-    height = _positive_int(tokens[2], "height", path)
-    maxval = _positive_int(tokens[3], "maxval", path)
+    width, height, maxval_token, offset = _header(data, b"P6", "binary PPM", path)
+    maxval = _positive_int(maxval_token, "maxval", path)
     if maxval != 255:
         raise ValueError(f"{path}: maxval {maxval} is not supported, expected 255 (8-bit)")
-    expected = width * height * 3
-    pixels = data[offset:offset + expected]
-    if len(pixels) < expected:
-        raise ValueError(
-            f"{path}: truncated pixel data ({len(pixels)} of {expected} bytes "
-            f"for {width}x{height})")
+    pixels = _pixels(data, offset, width, height, 1, path)
     return np.frombuffer(pixels, dtype=np.uint8).reshape(height, width, 3).copy()
 
 
@@ -120,17 +138,16 @@ def read_ppm(path: PathLike) -> np.ndarray:
     return decode_ppm(Path(path).read_bytes(), path)
 
 
-def encode_ppm(img: np.ndarray) -> bytes:
-    """Encode an H x W x 3 uint8 array as binary PPM bytes."""
-    _check_rgb(img, np.uint8, "<ppm>")
+def encode_ppm(img: np.ndarray, path: PathLike = "<ppm>") -> bytes:
+    """Encode an H x W x 3 uint8 array as binary PPM bytes; `path` names it in errors."""
+    _check_rgb(img, np.uint8, path)
     height, width = img.shape[:2]
     return f"P6\n{width} {height}\n255\n".encode("ascii") + np.ascontiguousarray(img).tobytes()
 
 
 def write_ppm(path: PathLike, img: np.ndarray) -> Path:
     """Write an H x W x 3 uint8 array as a binary PPM file, atomically."""
-    _check_rgb(img, np.uint8, path)
-    return atomic_write_bytes(path, encode_ppm(img))
+    return atomic_write_bytes(path, encode_ppm(img, path))
 
 
 def decode_pfm(data: bytes, path: PathLike = "<bytes>") -> np.ndarray:
@@ -141,26 +158,15 @@ def decode_pfm(data: bytes, path: PathLike = "<bytes>") -> np.ndarray:
     """
     if data[:2] == b"Pf":
         raise ValueError(f"{path}: greyscale PFM ('Pf') is not supported, expected 'PF'")
-    if data[:2] != b"PF":
-        raise ValueError(f"{path}: not a colour PFM (magic {data[:2]!r}, expected b'PF')")
-    tokens, offset = _header_tokens(data, 4, path)
-    if tokens[0] != b"PF":
-        raise ValueError(f"{path}: not a colour PFM (magic {tokens[0]!r}, expected b'PF')")
-    width = _positive_int(tokens[1], "width", path)
-    height = _positive_int(tokens[2], "height", path)
+    width, height, scale_token, offset = _header(data, b"PF", "colour PFM", path)
     try:
-        scale = float(tokens[3].decode("ascii"))
+        scale = float(scale_token.decode("ascii"))
     except (UnicodeDecodeError, ValueError):
-        raise ValueError(f"{path}: scale {tokens[3]!r} is not a number") from None
+        raise ValueError(f"{path}: scale {scale_token!r} is not a number") from None
     if scale == 0.0 or not np.isfinite(scale):
         raise ValueError(f"{path}: scale must be finite and non-zero, got {scale}")
     dtype = np.dtype("<f4") if scale < 0 else np.dtype(">f4")
-    expected = width * height * 3 * 4
-    pixels = data[offset:offset + expected]
-    if len(pixels) < expected:
-        raise ValueError(
-            f"{path}: truncated pixel data ({len(pixels)} of {expected} bytes "
-            f"for {width}x{height})")
+    pixels = _pixels(data, offset, width, height, 4, path)
     rows = np.frombuffer(pixels, dtype=dtype).reshape(height, width, 3)
     return rows[::-1].astype(np.float32)
 
@@ -170,9 +176,10 @@ def read_pfm(path: PathLike) -> np.ndarray:
     return decode_pfm(Path(path).read_bytes(), path)
 
 
-def encode_pfm(img: np.ndarray, little_endian: bool = True) -> bytes:
+def encode_pfm(img: np.ndarray, little_endian: bool = True, path: PathLike = "<pfm>"
+               ) -> bytes:
     """Encode an H x W x 3 float32 array (top row first) as colour PFM bytes."""
-    _check_rgb(img, np.float32, "<pfm>")
+    _check_rgb(img, np.float32, path)
     height, width = img.shape[:2]
     scale = "-1.0" if little_endian else "1.0"
     dtype = np.dtype("<f4") if little_endian else np.dtype(">f4")
@@ -182,8 +189,7 @@ def encode_pfm(img: np.ndarray, little_endian: bool = True) -> bytes:
 
 def write_pfm(path: PathLike, img: np.ndarray, little_endian: bool = True) -> Path:
     """Write an H x W x 3 float32 array (top row first) as a colour PFM file, atomically."""
-    _check_rgb(img, np.float32, path)
-    return atomic_write_bytes(path, encode_pfm(img, little_endian))
+    return atomic_write_bytes(path, encode_pfm(img, little_endian, path))
 
 
 def write_png(path: PathLike, img: np.ndarray) -> Path:
@@ -196,8 +202,12 @@ def write_png(path: PathLike, img: np.ndarray) -> Path:
 
 def read_png(path: PathLike) -> np.ndarray:
     """Read a PNG (or any image Pillow knows) as an H x W x 3 uint8 array."""
+    return _decode_png(path, path)
+
+
+def _decode_png(source: PathLike | io.BytesIO, path: PathLike) -> np.ndarray:
     try:
-        with Image.open(path) as image:
+        with Image.open(source) as image:
             return np.asarray(image.convert("RGB"), dtype=np.uint8).copy()
     except OSError as error:
         raise ValueError(f"{path}: cannot read image: {error}") from None
@@ -211,5 +221,5 @@ def read_image(path: PathLike) -> np.ndarray:
     if data[:2] in (b"PF", b"Pf"):
         return decode_pfm(data, path)
     if data[:8] == b"\x89PNG\r\n\x1a\n":
-        return read_png(path)
+        return _decode_png(io.BytesIO(data), path)  # the bytes already read
     raise ValueError(f"{path}: unknown image format (first bytes {data[:8]!r})")

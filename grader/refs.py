@@ -11,7 +11,6 @@ rendered here, by the trusted starter build.
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -89,8 +88,3 @@ def write_shipped(dest: Path, scenes: list[Scene], key: str, render: Path) -> No
         images[scene.key] = {"file": name, "scene": scene.name, "size": scene.size}
     (dest / MANIFEST).write_text(json.dumps({"renderer": f"solution1 {key}",
                                              "images": images}, indent=2) + "\n")
-
-
-def copy_shipped(src: Path, dest: Path) -> None:
-    if src.is_dir():
-        shutil.copytree(src, dest, dirs_exist_ok=True)

@@ -235,11 +235,10 @@ class Sandbox:
         return child
 
     def run(self, argv: Sequence[str], cwd: Path, limits: Limits,
-            extra_env: dict[str, str] | None = None, output_cap: int = OUTPUT_CAP) -> Result:
+            output_cap: int = OUTPUT_CAP) -> Result:
         """Run argv in cwd and wait for it, at most limits.wall_s seconds."""
         self.kill_leftovers()
         env = {"PATH": SAFE_PATH}
-        env.update(extra_env or {})
         nproc = limits.processes
         if not self.identity.dedicated:
             nproc += user_tasks(self.identity.uid)

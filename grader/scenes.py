@@ -8,15 +8,17 @@ then the grader gives the scene its own camera; they are written into the privat
 
 from __future__ import annotations
 
-import hashlib
 import json
+import shutil
 import subprocess
 import sys
 import tomllib
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+from grader import imageio
 from grader.config import HIDDEN, Layout, Rules, sha256_file
 
 
@@ -36,9 +38,10 @@ class Scene:
     def size(self) -> str:
         return f"{self.width}x{self.height}"
 
-    @property
+    @cached_property
     def digest(self) -> str:
-        return hashlib.sha256(self.path.read_bytes()).hexdigest()
+        """SHA-256 of the scene file, read once: `key` names every cached picture by it."""
+        return sha256_file(self.path)
 
     @property
     def key(self) -> str:
@@ -78,6 +81,16 @@ def public_scenes(layout: Layout, rules: Rules, names: list[str] | None = None,
     return scenes
 
 
+def copy_paper_scenes(layout: Layout, names: list[str], dest: Path) -> None:
+    """Copy the paper scenes among `names` (paper/NAME) into dest/scenes/paper/NAME.json."""
+    paper = [name for name in names if name.startswith("paper/")]
+    if not paper or layout.paper_dir() is None:
+        return
+    (dest / "scenes" / "paper").mkdir(parents=True, exist_ok=True)
+    for name in paper:
+        shutil.copy2(resolve(layout, name), dest / "scenes" / "paper")
+
+
 def hidden_spec(path: Path = HIDDEN) -> dict[str, Any]:
     return tomllib.loads(path.read_text()) if path.is_file() else {"scene": []}
 
@@ -107,9 +120,7 @@ def hidden_scenes(layout: Layout, out_dir: Path, spec_path: Path = HIDDEN,
                 scene["camera"] = {"fov": camera.get("fov", 30),
                                    "position": _vec(camera.get("position", [0, 0, 0])),
                                    "rotation": _vec(camera.get("rotation", [0, 0, 0]))}
-            tmp = target.with_suffix(".tmp")
-            tmp.write_text(json.dumps(scene, indent=4) + "\n")
-            tmp.replace(target)
+            imageio.atomic_write_bytes(target, (json.dumps(scene, indent=4) + "\n").encode())
         width, height = entry["size"]
         scenes.append(Scene(entry["name"], target, int(width), int(height),
                             bool(entry.get("timing", False)), True, int(entry["seed"])))

@@ -20,14 +20,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from grader.config import LabRules
-from grader.sandbox import Limits, Sandbox
+from grader.sandbox import Limits, Result, Sandbox
 
 BANNED_HEADERS = {"pthread.h", "omp.h", "threads.h", "dlfcn.h", "spawn.h", "sys/syscall.h"}
 INTRINSICS_HEADER = re.compile(r"(^|/)\w*intrin\.h$|^arm_neon\.h$")
+# The functions that both the sources and the binary's imports may not name; each check adds
+# its own (the sources: exact exec* names, not every word that starts with exec).
+_BANNED_FUNCTIONS = (r"fork|vfork|clone|clone3|pthread_\w+|omp_\w+|GOMP_\w+|fexecve|popen|"
+                     r"syscall|sched_setaffinity|dlopen|dlsym|setrlimit|ptrace")
 BANNED_WORDS = re.compile(
-    r"\b(asm|__asm|__asm__|_Pragma|fork|vfork|clone|clone3|pthread_\w+|thrd_\w+|omp_\w+|"
-    r"GOMP_\w+|exec[lv]p?e?|fexecve|execvpe|popen|posix_spawnp?|syscall|sched_setaffinity|"
-    r"dlopen|dlsym|setrlimit|prlimit|ptrace)\b")
+    rf"\b(asm|__asm|__asm__|_Pragma|{_BANNED_FUNCTIONS}|thrd_\w+|exec[lv]p?e?|execvpe|"
+    r"posix_spawnp?|prlimit)\b")
 BANNED_CALLS = re.compile(r"\bsystem\s*\(")
 VECTOR_WORDS = re.compile(r"\b(__m128\w*|__m256\w*|__m512\w*|__builtin_ia32_\w+|vector_size|"
                           r"__vector_size__|__builtin_shuffle\w*)\b")
@@ -40,9 +43,7 @@ QUOTED = re.compile(r'^"([A-Za-z0-9_.\-]+\.h)"\s*$')
 ANGLED = re.compile(r"^<([A-Za-z0-9_./\-]+)>\s*$")
 
 BANNED_IMPORTS = re.compile(
-    r"^(pthread_\w+|fork|vfork|clone|clone3|exec\w*|fexecve|system|popen|posix_spawn\w*|"
-    r"syscall|sched_setaffinity|dlopen|dlsym|dlmopen|omp_\w+|GOMP_\w+|thrd_create|"
-    r"setrlimit|prlimit\w*|ptrace)$")
+    rf"^({_BANNED_FUNCTIONS}|exec\w*|system|posix_spawn\w*|dlmopen|thrd_create|prlimit\w*)$")
 SYSCALL_INSN = re.compile(r"\t(syscall|sysenter|int\s+\$0x80)\b")
 
 
@@ -165,6 +166,12 @@ def ymm_by_function(disassembly: str, exclude: set[str]) -> dict[str, int]:
     return counts
 
 
+def disassemble(sandbox: Sandbox, binary: Path, cwd: Path, limits: Limits) -> Result:
+    """objdump -d of a binary, run in the sandbox; a renderer's listing runs to megabytes."""
+    return sandbox.run(["objdump", "-d", "--no-show-raw-insn", str(binary)], cwd, limits,
+                       output_cap=64 << 20)
+
+
 def check_binary(sandbox: Sandbox, binary: Path, cwd: Path, limits: Limits) -> tuple[
         Findings, str]:
     """Imports and own instructions of a built renderer; returns findings and disassembly."""
@@ -175,8 +182,7 @@ def check_binary(sandbox: Sandbox, binary: Path, cwd: Path, limits: Limits) -> t
         if BANNED_IMPORTS.match(symbol):
             found.problems.append(f"the renderer calls {symbol}(): threads, processes and "
                                   "system calls are not allowed")
-    dump = sandbox.run(["objdump", "-d", "--no-show-raw-insn", str(binary)], cwd, limits,
-                       output_cap=64 << 20)
+    dump = disassemble(sandbox, binary, cwd, limits)
     if not dump.ok:
         found.problems.append(f"objdump could not read the renderer ({dump.describe()})")
         return found, ""

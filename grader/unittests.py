@@ -35,16 +35,8 @@ class UnitTests:
     log: str = ""
 
     @property
-    def total(self) -> int:
-        return len(self.passed) + len(self.failed)
-
-    @property
     def ok(self) -> bool:
         return not self.available or (self.ran and not self.failed)
-
-    @property
-    def lesson_ok(self) -> bool:
-        return not self.lesson_available or not self.lesson_failed
 
     def as_dict(self) -> dict[str, object]:
         return {"available": self.available, "ran": self.ran, "passed": len(self.passed),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -54,26 +55,6 @@ def test_ppm_header_comments_and_spacing_are_accepted() -> None:
     assert img.tobytes() == pixels
 
 
-@pytest.mark.parametrize("data, message", [
-    (b"P3\n1 1\n255\n0 0 0\n", "not a binary PPM"),
-    (b"P5\n1 1\n255\n\x00", "not a binary PPM"),
-    (b"P6\n2 2\n65535\n" + bytes(24), "maxval 65535"),
-    (b"P6\n2 2\n15\n" + bytes(12), "maxval 15"),
-    (b"P6\n2 2\n255\n" + bytes(11), "truncated pixel data"),
-    (b"P6\n2 2\n", "truncated header"),
-    (b"P6\n2 x\n255\n" + bytes(12), "not an integer"),
-    (b"P6\n0 2\n255\n", "must be positive"),
-    (b"", "not a binary PPM"),
-])
-def test_malformed_ppm_raises_naming_the_file(tmp_path: Path, data: bytes,
-                                              message: str) -> None:
-    path = tmp_path / "broken_image.ppm"
-    path.write_bytes(data)
-    with pytest.raises(ValueError, match=message) as caught:
-        imageio.read_ppm(path)
-    assert "broken_image.ppm" in str(caught.value)
-
-
 def test_pfm_round_trip_keeps_every_float(tmp_path: Path) -> None:
     img = random_f32()
     img[0, 0] = (np.inf, -np.inf, 0.0)
@@ -114,21 +95,35 @@ def test_pfm_writer_marks_byte_order_in_the_scale() -> None:
     assert imageio.encode_pfm(img, little_endian=False).endswith(struct.pack(">3f", 1, 1, 1))
 
 
-@pytest.mark.parametrize("data, message", [
-    (b"P6\n1 1\n-1.0\n" + bytes(12), "not a colour PFM"),
-    (b"Pf\n1 1\n-1.0\n" + bytes(4), "greyscale PFM"),
-    (b"PF\n2 2\n-1.0\n" + bytes(47), "truncated pixel data"),
-    (b"PF\n2 2\n0\n" + bytes(48), "non-zero"),
-    (b"PF\n2 2\nabc\n" + bytes(48), "not a number"),
-    (b"PF\n2\n", "truncated header"),
+@pytest.mark.parametrize("read, name, data, message", [
+    *((imageio.read_ppm, "broken_image.ppm", data, message) for data, message in [
+        (b"P3\n1 1\n255\n0 0 0\n", "not a binary PPM"),
+        (b"P5\n1 1\n255\n\x00", "not a binary PPM"),
+        (b"P6\n2 2\n65535\n" + bytes(24), "maxval 65535"),
+        (b"P6\n2 2\n15\n" + bytes(12), "maxval 15"),
+        (b"P6\n2 2\n255\n" + bytes(11), "truncated pixel data"),
+        (b"P6\n2 2\n", "truncated header"),
+        (b"P6\n2 x\n255\n" + bytes(12), "not an integer"),
+        (b"P6\n0 2\n255\n", "must be positive"),
+        (b"", "not a binary PPM"),
+    ]),
+    *((imageio.read_pfm, "broken_float.pfm", data, message) for data, message in [
+        (b"P6\n1 1\n-1.0\n" + bytes(12), "not a colour PFM"),
+        (b"Pf\n1 1\n-1.0\n" + bytes(4), "greyscale PFM"),
+        (b"PF\n2 2\n-1.0\n" + bytes(47), "truncated pixel data"),
+        (b"PF\n2 2\n0\n" + bytes(48), "non-zero"),
+        (b"PF\n2 2\nabc\n" + bytes(48), "not a number"),
+        (b"PF\n2\n", "truncated header"),
+    ]),
 ])
-def test_malformed_pfm_raises_naming_the_file(tmp_path: Path, data: bytes,
-                                              message: str) -> None:
-    path = tmp_path / "broken_float.pfm"
+def test_malformed_image_raises_naming_the_file(tmp_path: Path,
+                                                read: Callable[[Path], np.ndarray], name: str,
+                                                data: bytes, message: str) -> None:
+    path = tmp_path / name
     path.write_bytes(data)
     with pytest.raises(ValueError, match=message) as caught:
-        imageio.read_pfm(path)
-    assert "broken_float.pfm" in str(caught.value)
+        read(path)
+    assert name in str(caught.value)
 
 
 def test_png_round_trip(tmp_path: Path) -> None:
