@@ -47,6 +47,14 @@ endif
 COMMON_SRC := $(filter-out common/main.c,$(wildcard common/*.c))
 COMMON_HDR := $(wildcard common/*.h)
 
+# The stages whose folders exist, and the solutions this machine can run (AVX2 for some).
+SOLUTION_STAGES := $(foreach n,$(STAGES),$(if $(wildcard solutions/lab$(n)),$(n)))
+LAB_STAGES := $(foreach n,$(STAGES),$(if $(wildcard labs/lab$(n)),$(n)))
+CPU_HAS_AVX2 := $(shell grep -qw avx2 /proc/cpuinfo 2>/dev/null && echo yes)
+# stage_runs(N): non-empty when this machine can run stage N
+stage_runs = $(if $(findstring avx2,$(STAGE_CFLAGS_$(1))),$(CPU_HAS_AVX2),yes)
+RUN_SOLUTIONS := $(foreach n,$(SOLUTION_STAGES),$(if $(call stage_runs,$(n)),$(n)))
+
 .PHONY: all help solutions labs clean FORCE
 all: solutions labs
 
@@ -87,10 +95,9 @@ $(foreach n,$(STAGES),$(eval $(call stage_rules,lab$(n),labs/lab$(n),$(n))))
 # `make grade` grades the lab built last: `make labN` records N, even when up to date.
 $(foreach n,$(STAGES),$(eval lab$(n): ; @mkdir -p $(BUILD) && echo $(n) > $(BUILD)/last-lab))
 
-solutions: $(foreach n,$(STAGES),$(if $(wildcard solutions/lab$(n)),solution$(n)))
-labs: $(foreach n,$(STAGES),$(if $(wildcard labs/lab$(n)),lab$(n)))
+solutions: $(addprefix solution,$(SOLUTION_STAGES))
+labs: $(addprefix lab,$(LAB_STAGES))
 
-.PHONY: clean
 clean:
 	rm -rf $(BUILD)
 

@@ -34,6 +34,8 @@ SCALAR_PEAK = 4.0  # flops per cycle: two FMA ports, scalar (the paper's peak)
 AVX2_PEAK = 32.0  # flops per cycle: two FMA ports, eight float lanes
 FLOP_KINDS = ("add", "mul", "fma", "div", "sqrt", "cmp", "other", "pow", "tan", "exp")
 FLOP_WEIGHT = {"fma": 2, "pow": 30, "tan": 30, "exp": 30}  # the paper's weighting
+FULL_SIZE = (480, 270)  # the benchmark's image: a quarter of the paper's 960x540 (README)
+QUICK_SIZE = (240, 135)  # QUICK=1
 
 
 # ----------------------------------------------------------------------------- stages
@@ -206,13 +208,12 @@ def reference_build(kind: str = "model", root: Path | None = None) -> Build:
 
 def nan_check_command(cc: str, opt: str, stage: int, exe: Path) -> list[str]:
     """The compile line of bench/c/nan_check.c for one compiler, level and stage."""
-    root = ROOT
-    folder = root / "solutions" / f"lab{stage}"
-    sources = [root / "bench" / "c" / "nan_check.c", root / "common" / "image.c"]
-    sources += sorted(p for p in folder.glob("vec*.c"))
+    folder = ROOT / "solutions" / f"lab{stage}"
+    sources = [ROOT / "bench" / "c" / "nan_check.c", ROOT / "common" / "image.c"]
+    sources += sorted(folder.glob("vec*.c"))
     flags = stage_cflags(stage)
     return [cc, "-std=c11", "-D_POSIX_C_SOURCE=200809L", *opt.split(), *flags,
-            f"-I{root / 'common'}", f"-I{folder}", "-o", str(exe), *map(str, sources), "-lm"]
+            f"-I{ROOT / 'common'}", f"-I{folder}", "-o", str(exe), *map(str, sources), "-lm"]
 
 
 # ----------------------------------------------------------------------------- renders
@@ -268,7 +269,6 @@ def render(binary: Path, scene: Path, width: int, height: int, out: Path | None 
     return result
 
 
-
 def parallel_map(fn: Callable[[Any], Any], items: Sequence[Any], jobs: int) -> list[Any]:
     """Map over items with `jobs` threads (for untimed work only: references, counts)."""
     if jobs <= 1 or len(items) <= 1:
@@ -281,6 +281,14 @@ def default_jobs() -> int:
     return max(1, min(os.cpu_count() or 1, int(os.environ.get("BENCH_JOBS", "2"))))
 
 
+def progress(**kwargs):
+    """A rich progress display: description, bar, done of total, time elapsed."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+    from rich.progress import TimeElapsedColumn
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TimeElapsedColumn(), **kwargs)
+
+
 @dataclass
 class Timing:
     """Repeated timed runs of one render: the minimum and the spread."""
@@ -289,6 +297,12 @@ class Timing:
     cycles: list[int] = field(default_factory=list)
     cpu: list[float] = field(default_factory=list)
     last: dict[str, Any] = field(default_factory=dict)
+
+    def add(self, result: dict[str, Any]) -> None:
+        """One more run: the JSON line of render()."""
+        self.seconds.append(result["seconds"])
+        self.cycles.append(result["cycles"])
+        self.cpu.append(result["cpu_seconds"])
 
     @property
     def best_cpu(self) -> float:
@@ -328,18 +342,12 @@ def timed(binary: Path, scene: Path, width: int, height: int, quick: bool,
           out: Path | None = None, repeats: int | None = None,
           timeout: float | None = None) -> Timing:
     """Time a render pinned to one core; the first run also writes `out`."""
-    timing = Timing()
     first = render(binary, scene, width, height, out=out, pin=True, timeout=timeout)
-    timing.seconds.append(first["seconds"])
-    timing.cycles.append(first["cycles"])
-    timing.cpu.append(first["cpu_seconds"])
-    timing.last = first
+    timing = Timing(last=first)
+    timing.add(first)
     n = repeats if repeats is not None else repeats_for(first["seconds"], quick)
     for _ in range(n - 1):
-        r = render(binary, scene, width, height, pin=True, timeout=timeout)
-        timing.seconds.append(r["seconds"])
-        timing.cycles.append(r["cycles"])
-        timing.cpu.append(r["cpu_seconds"])
+        timing.add(render(binary, scene, width, height, pin=True, timeout=timeout))
     return timing
 
 
@@ -363,6 +371,14 @@ def apply_time_basis(rows: list[dict[str, Any]]) -> str:
     basis = time_basis(rows)
     for r in rows:
         r["time_s"] = r[basis] if r.get(basis) else r["seconds"]
+    return basis
+
+
+def time_basis_as_seconds(rows: list[dict[str, Any]]) -> str:
+    """apply_time_basis, then `seconds` is the chosen time and `wall_seconds` the wall time."""
+    basis = apply_time_basis(rows)
+    for r in rows:
+        r["wall_seconds"], r["seconds"] = r["seconds"], r["time_s"]
     return basis
 
 
@@ -393,18 +409,7 @@ def ensure_sweep_scenes(names: Iterable[str]) -> dict[str, Path]:
     return paths
 
 
-def object_count(scene: Path) -> int:
-    return len(json.loads(Path(scene).read_text(encoding="utf-8"))["objects"])
-
-
 # ----------------------------------------------------------------------------- images
-
-def read_image_u8(path: Path):
-    """A PPM/PFM/PNG file as 8-bit RGB (PFM encoded the way the renderer would)."""
-    from grader import compare, imageio
-    img = imageio.read_image(path)
-    return img if img.dtype.name == "uint8" else compare.to_u8(img)
-
 
 def image_metrics(ref_path: Path, img_path: Path, with_flip: bool = True) -> dict[str, Any]:
     """Pixel rule (percent over tolerance), PSNR and FLIP mean of img against ref."""
@@ -455,6 +460,10 @@ def write_json(path: Path, data: Any) -> Path:
     text = json.dumps(data, indent=2, default=_json_default, allow_nan=True) + "\n"
     imageio.atomic_write_bytes(path, text.encode("utf-8"))
     return path
+
+
+def read_json(path: Path) -> Any:
+    return json.loads(Path(path).read_text(encoding="utf-8"))
 
 
 def _json_default(obj: Any) -> Any:

@@ -44,10 +44,7 @@ def table(rows: list[dict[str, Any]], total: int, scene: Path, w: int, h: int):
 
 
 def montage(rows: list[dict[str, Any]], path: Path, scene: Path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from bench.figures import stage_label
+    from bench.figures import _save, plt, stage_label
     from grader import imageio
     n = len(rows)
     cols = 3 if n > 4 else max(n, 1)
@@ -65,16 +62,11 @@ def montage(rows: list[dict[str, Any]], path: Path, scene: Path) -> Path:
         ax.set_title(f"{stage_label(r['stage'])}\n{r['seconds']:.2f} s, "
                      f"{r['speedup']:.1f}x{err}", fontsize=13)
     fig.suptitle(f"Every stage renders {rel(scene)}", fontsize=16)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=110)
 
 
 def steps_heatmap(steps_pfm: Path, path: Path, stage: int) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from bench.figures import _save, plt
     from grader import imageio
     steps = imageio.read_pfm(steps_pfm)[:, :, 0]
     fig, ax = plt.subplots(figsize=(11, 11 * steps.shape[0] / steps.shape[1] + 0.6))
@@ -84,17 +76,11 @@ def steps_heatmap(steps_pfm: Path, path: Path, stage: int) -> Path:
                  label="march steps of the primary ray")
     ax.set_title(f"Steps per pixel (stage {stage}): mean {steps.mean():.1f}, "
                  f"max {int(steps.max())}", fontsize=15)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, dpi=110)
 
 
 def speedup_plot(rows: list[dict[str, Any]], path: Path, scene: Path, w: int, h: int) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from bench.figures import SLIDE, _color, stage_label
+    from bench.figures import SLIDE, _color, _save, plt, stage_label
     fig, ax = plt.subplots(figsize=SLIDE)
     xs = range(len(rows))
     bars = ax.bar(xs, [r["speedup"] for r in rows], color=[_color(r["stage"]) for r in rows])
@@ -105,17 +91,12 @@ def speedup_plot(rows: list[dict[str, Any]], path: Path, scene: Path, w: int, h:
     ax.set_ylabel("speedup over stage 1")
     ax.set_ylim(0, max(r["speedup"] for r in rows) * 1.25)
     ax.set_title(f"Speedup of each stage, {rel(scene)} at {w}x{h}, one core")
-    fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def run(args: argparse.Namespace) -> int:
     from rich.console import Group
     from rich.live import Live
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-    from rich.progress import TimeElapsedColumn
 
     con = common.console()
     scene = Path(args.scene) if args.scene else DEFAULT_SCENE
@@ -130,8 +111,7 @@ def run(args: argparse.Namespace) -> int:
     w, h = args.width, args.height
     stages = common.parse_stages_arg(args.stages)
     OUT.mkdir(parents=True, exist_ok=True)
-    progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                        TimeElapsedColumn())
+    progress = common.progress()
     task = progress.add_task("building", total=len(stages))
     rows: list[dict[str, Any]] = []
     start = time.perf_counter()
@@ -197,8 +177,8 @@ def run(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scene", help="scene file (default scenes/mixed_50.json)")
-    parser.add_argument("--width", type=int, default=480)
-    parser.add_argument("--height", type=int, default=270)
+    parser.add_argument("--width", type=int, default=common.FULL_SIZE[0])
+    parser.add_argument("--height", type=int, default=common.FULL_SIZE[1])
     parser.add_argument("--stages", help="stages (default: every existing one)")
     return run(parser.parse_args(argv))
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from bench import common
 from bench.common import Build, BuildError, rel
+from grader.imageio import read_pfm
 
 OUT = common.BENCH_BUILD
 FASTER = 0.08  # faster or slower than the default: by more than 8% (this machine's noise)
@@ -80,11 +81,6 @@ def slug(text: str) -> str:
 
 
 # ----------------------------------------------------------------------------- errors
-
-def read_pfm(path: Path) -> np.ndarray:
-    from grader import imageio
-    return imageio.read_pfm(path)
-
 
 def aov_errors(ref: dict[str, Path], got: dict[str, Path]) -> dict[str, Any]:
     """Hit/miss and object mismatches, depth and normal error against the reference AOVs."""
@@ -167,17 +163,14 @@ def classify(point: dict[str, Any], default: dict[str, Any]) -> str:
 # ----------------------------------------------------------------------------- the study
 
 def run(args: argparse.Namespace) -> list[dict[str, Any]]:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-    from rich.progress import TimeElapsedColumn
-
     con = common.console()
     stages = common.parse_stages_arg(args.stages)
     sweep = common.parse_stages_arg(args.sweep_stages) if args.sweep_stages else (
         sorted({stages[0], stages[-1]}) if stages else [])
     scene = Path(args.scene) if args.scene else common.SCENES_DIR / (
         "mixed_10.json" if args.quick else "mixed_50.json")
-    w, h = (args.width or (240 if args.quick else 480)), (args.height or
-                                                          (135 if args.quick else 270))
+    w, h = common.QUICK_SIZE if args.quick else common.FULL_SIZE
+    w, h = args.width or w, args.height or h
     fov = common.scene_fov(scene)
     defaults = common.params_defaults()
     con.print(f"[bold]run time against error[/]: {rel(scene)} at {w}x{h}; default builds of "
@@ -211,9 +204,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     jobs = [j for j in jobs if (j[0], j[1].label) in binaries]
 
     rows: list[dict[str, Any]] = []
-    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TimeElapsedColumn()]
-    with Progress(*columns, console=con) as progress:
+    with common.progress(console=con) as progress:
         task = progress.add_task("timing the knob points", total=len(jobs))
         timings = {}
         for s, k in jobs:
@@ -250,9 +241,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
         row["vs_model_psnr_db"] = mm["psnr_db"]
         row.update(aov_errors(refs["converged"], all_aovs[(s, k)]))
         rows.append(row)
-    basis = common.apply_time_basis(rows)
-    for r in rows:  # from here on `seconds` is the time the comparisons use
-        r["wall_seconds"], r["seconds"] = r["seconds"], r["time_s"]
+    basis = common.time_basis_as_seconds(rows)  # `seconds`: the time the comparisons use
     if basis == "cpu_seconds":
         con.print("[yellow]the machine was busy: run times are CPU times[/]")
     for s in stages:
@@ -340,8 +329,7 @@ def main(argv: list[str] | None = None) -> int:
                         "fronts, the table and the figure from build/bench/error_study.json")
     args = parser.parse_args(argv)
     if args.replot:
-        import json
-        data = json.loads((OUT / "error_study.json").read_text(encoding="utf-8"))
+        data = common.read_json(OUT / "error_study.json")
         finish(data["rows"], data["meta"], common.console())
     else:
         run(args)

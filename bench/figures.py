@@ -70,10 +70,10 @@ def _size_note(rows) -> str:
     return ", ".join(f"{w}x{h}" for w, h in sizes)
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig, path: Path, dpi: int = DPI, rect=None) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
+    fig.tight_layout(rect=rect)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -249,8 +249,4 @@ def figure_pareto(points, fronts, path: Path) -> Path:
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 7), fontsize=11)
     fig.suptitle("Run time against error of the speed/accuracy knobs "
                  "(error against the converged reference; line: Pareto front)")
-    fig.tight_layout(rect=(0, 0.09, 1, 1))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return _save(fig, path, rect=(0, 0.09, 1, 1))

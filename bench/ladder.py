@@ -63,9 +63,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
                          "runs": len(t.seconds)})
             con.print(f"  {t.best:.3f} s, CPU {t.best_cpu:.3f} s (spread {t.spread_pct:.1f}%, "
                       f"{len(t.seconds)} runs)")
-    basis = common.apply_time_basis(rows)
-    for r in rows:  # from here on `seconds` is the time the comparisons use
-        r["wall_seconds"], r["seconds"] = r["seconds"], r["time_s"]
+    basis = common.time_basis_as_seconds(rows)  # `seconds`: the time the comparisons use
     if basis == "cpu_seconds":
         con.print("[yellow]the machine was busy (wall time well above CPU time): the table "
                   "uses CPU times[/]")

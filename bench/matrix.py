@@ -49,10 +49,10 @@ def run(args: argparse.Namespace) -> int:
     cases = [c for c in sc.CASES if not c.heavy]
     rows: list[dict[str, Any]] = []
     failures = 0
+    order = [BASELINE] + [c for c in combos if c != BASELINE]
     for stage in stages:
         images: dict[tuple[str, str], dict[str, Path]] = {}
         counts: dict[tuple[str, str], dict[str, int]] = {}
-        order = [BASELINE] + [c for c in combos if c != BASELINE]
         for cc, opt in order:
             name = slug(cc, opt)
             row: dict[str, Any] = {"stage": stage, "compiler": cc, "flags": opt,

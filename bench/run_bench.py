@@ -22,16 +22,16 @@ from pathlib import Path
 from typing import Any
 
 from bench import common
-from bench.common import Build, BuildError, rel
+from bench.common import FULL_SIZE, QUICK_SIZE, Build, BuildError, rel
+from scenes import generate
 
 OUT = common.BENCH_BUILD
 COLUMNS = ("stage", "scene", "objects", "width", "height", "seconds", "gflops",
            "flops_per_cycle", "psnr_db", "flip_mean", "pixels_over_tol_pct")
-MIXED_FULL = [f"mixed_{n}" for n in range(10, 371, 40)]
+MIXED_FULL = [f"mixed_{n}" for n in generate.MIXED_SWEEP_SIZES]
 MIXED_QUICK = ["mixed_10", "mixed_90", "mixed_170", "mixed_370"]
-SINGLES = ["boxes_50", "cones_50", "octahedra_50", "spheres_50", "tori_50"]
-FULL_SIZE = (480, 270)  # a quarter of the pixels of the paper's 960x540 (see README)
-QUICK_SIZE = (240, 135)
+SINGLES = sorted(f"{generate.PLURALS[kind]}_{generate.SINGLE_KIND_SWEEP_SIZE}"
+                 for kind in generate.SINGLE_KIND_SEEDS)
 
 
 def plan(quick: bool, width: int | None, height: int | None) -> list[tuple[str, int, int]]:
@@ -59,10 +59,9 @@ def reference_image(ref_bin: Path, scene: Path, w: int, h: int) -> Path:
 
 def count_run(count_bin: Path, stage: int, scene: Path, w: int, h: int) -> dict[str, Any]:
     """The counting build's JSON line for one point (cached beside the binary's age)."""
-    import json
     cache = OUT / "counts" / f"s{stage}_{scene.stem}_{w}x{h}.json"
     if _fresh(cache, count_bin, scene):
-        return json.loads(cache.read_text(encoding="utf-8"))
+        return common.read_json(cache)
     result = common.render(count_bin, scene, w, h)
     common.write_json(cache, result)
     return result
@@ -83,9 +82,6 @@ def build_all(stages: list[int], con) -> tuple[dict[int, Path], dict[int, Path],
 
 
 def run(args: argparse.Namespace) -> list[dict[str, Any]]:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
-    from rich.progress import TimeElapsedColumn
-
     con = common.console()
     stages = common.parse_stages_arg(args.stages)
     if not stages:
@@ -102,10 +98,8 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     scene_paths = dict(committed)
     scene_paths.update(common.ensure_sweep_scenes(need) if need else {})
     jobs = common.default_jobs()
-    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TimeElapsedColumn()]
 
-    with Progress(*columns, console=con, transient=False) as progress:
+    with common.progress(console=con) as progress:
         task = progress.add_task("references (double, no step cap)", total=len(points))
 
         def ref_job(p):
@@ -146,14 +140,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
                                      with_flip=True))
                 progress.advance(task)
     basis = common.apply_time_basis(rows)
-    for r in rows:
-        hz = r["cycles"] / r["seconds"] if r["seconds"] else 0
-        flops = r["gflops"] * 1e9
-        r["flops_per_cycle"] = flops / (r["time_s"] * hz) if hz and r["time_s"] else None
-        r["gflops_per_s"] = r["gflops"] / r["time_s"]
-        fpc = r["flops_per_cycle"]
-        r["pct_scalar_peak"] = None if fpc is None else 100 * fpc / common.SCALAR_PEAK
-        r["pct_avx2_peak"] = None if fpc is None else 100 * fpc / common.AVX2_PEAK
+    add_rates(rows)
     add_speedups(rows)
     if basis == "cpu_seconds":
         con.print(f"[yellow]the machine was busy (wall time > {common.BUSY} x CPU time on "
@@ -176,17 +163,11 @@ def make_row(stage: int, point: tuple[str, int, int], timing: common.Timing,
     last = timing.last
     flops = count.get("flops", {})
     total = int(flops.get("total", 0))
-    cycles = timing.best_cycles
-    fpc = total / cycles if cycles else None
     row: dict[str, Any] = {
         "stage": stage, "scene": name, "objects": last["objects"], "width": w, "height": h,
         "seconds": timing.best, "seconds_spread_pct": timing.spread_pct,
         "cpu_seconds": timing.best_cpu, "contention": timing.contention,
-        "runs": len(timing.seconds), "cycles": cycles,
-        "gflops": total / 1e9, "gflops_per_s": total / 1e9 / timing.best,
-        "flops_per_cycle": fpc,
-        "pct_scalar_peak": None if fpc is None else 100 * fpc / common.SCALAR_PEAK,
-        "pct_avx2_peak": None if fpc is None else 100 * fpc / common.AVX2_PEAK,
+        "runs": len(timing.seconds), "cycles": timing.best_cycles, "gflops": total / 1e9,
         "march_gflops": common.flop_total(flops.get("march", {})) / 1e9,
         "shade_gflops": common.flop_total(flops.get("shade", {})) / 1e9,
         "hits": last["hits"], "primary_steps": last["primary_steps"],
@@ -204,6 +185,21 @@ def make_row(stage: int, point: tuple[str, int, int], timing: common.Timing,
         row["vs_stage1_pixels_over_tol_pct"] = m1["pixels_over_tol_pct"]
         row["vs_stage1_psnr_db"] = m1["psnr_db"]
     return row
+
+
+def add_rates(rows: list[dict[str, Any]]) -> None:
+    """GFlop/s, flops per cycle and percent of peak from each row's time_s (see time_basis).
+
+    The clock rate is the timed run's cycles / seconds, so on CPU time the cycles shrink too.
+    """
+    for r in rows:
+        hz = r["cycles"] / r["seconds"] if r["seconds"] else 0
+        flops = r["gflops"] * 1e9
+        r["flops_per_cycle"] = flops / (r["time_s"] * hz) if hz and r["time_s"] else None
+        r["gflops_per_s"] = r["gflops"] / r["time_s"]
+        fpc = r["flops_per_cycle"]
+        r["pct_scalar_peak"] = None if fpc is None else 100 * fpc / common.SCALAR_PEAK
+        r["pct_avx2_peak"] = None if fpc is None else 100 * fpc / common.AVX2_PEAK
 
 
 def add_speedups(rows: list[dict[str, Any]]) -> None:
@@ -266,8 +262,7 @@ def main(argv: list[str] | None = None) -> int:
                         "table from build/bench/results.json")
     args = parser.parse_args(argv)
     if args.replot:
-        import json
-        data = json.loads((OUT / "results.json").read_text(encoding="utf-8"))
+        data = common.read_json(OUT / "results.json")
         write_outputs(data["rows"], data["meta"], common.console())
     else:
         run(args)

@@ -315,10 +315,6 @@ class Case:
     loose_pct: tuple[float, str] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
-    @property
-    def path(self) -> Path:
-        return STRESS_DIR / f"{self.name}.json"
-
 
 FLOAT_AT_1E5 = ("at 1e5 a float's spacing is 0.0078, half the hit threshold at t = 15, so "
                 "distances are quantised to a sizeable fraction of the threshold; the double "
@@ -405,23 +401,11 @@ CASES: list[Case] = [
 ]
 
 
-def _uses_macro(stage: int, macro: str) -> bool:
-    from bench import common
-    return common.stage_uses_macro(stage, macro)
-
-
 def numeric_normals(stage: int) -> bool:
     """A stage whose normals are always numerical (stage 1): it has no NORMALS_NUMERIC knob."""
-    return (_uses_macro(stage, "normal_by_differences")
-            and not _uses_macro(stage, "NORMALS_NUMERIC"))
-
-
-NORMAL_FD_BUG = ("renderer bug: numerical normals (common/normal_fd.c) use a fixed "
-                 "NORMAL_DELTA of 1e-4 world units; 1e2 from the origin that is 13 float "
-                 "spacings and the normals turn noisy, from 1e4 on p + h == p, the gradient "
-                 "is 0 and v3_normalize(0) gives NaN")
-ZERO_GRADIENT_BUG = ("renderer bug: at a sphere's centre every central difference is 0 and "
-                     "normal_by_differences() normalises the zero vector: NaN")
+    from bench import common
+    return (common.stage_uses_macro(stage, "normal_by_differences")
+            and not common.stage_uses_macro(stage, "NORMALS_NUMERIC"))
 
 # (case, check) -> (which stages, reason). Checks: "finite", "reference", "equivalent",
 # "ties".
@@ -435,10 +419,11 @@ KNOWN_BUGS = {
 }
 
 
-def known_bug(case_name: str, stage: int) -> str | None:
-    """The known renderer bug that makes this stage fail some check of this case, if any."""
-    for (name, _what), (applies, reason) in KNOWN_BUGS.items():
-        if name == case_name and applies(stage):
+def known_bug(case_name: str, stage: int, check: str | None = None) -> str | None:
+    """The known renderer bug that makes this stage fail `check` (default: any check) of
+    this case, if any."""
+    for (name, what), (applies, reason) in KNOWN_BUGS.items():
+        if name == case_name and check in (None, what) and applies(stage):
             return reason
     return None
 

@@ -8,7 +8,7 @@
 #
 # Every target runs over the stages that exist (STAGES with a solutions/labN folder).
 
-BENCH_STAGES = $(foreach n,$(STAGES),$(if $(wildcard solutions/lab$(n)),$(n)))
+BENCH_STAGES = $(SOLUTION_STAGES)
 BENCH_PY = $(VENV)/bin/python
 BENCH_QUICK = $(if $(filter 1 yes true,$(QUICK)),--quick)
 BENCH_ARGS = --stages "$(BENCH_STAGES)"

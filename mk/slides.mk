@@ -29,11 +29,8 @@ SLIDES_MARP := slides/node_modules/.bin/marp
 SLIDES_DECKS := $(basename $(notdir $(wildcard slides/decks/*.md)))
 
 # The stages with a solution, and those this machine can run (stage 6 needs AVX2).
-SLIDES_STAGES := $(foreach n,$(STAGES),$(if $(wildcard solutions/lab$(n)),$(n)))
-SLIDES_AVX2 := $(shell grep -qw avx2 /proc/cpuinfo 2>/dev/null && echo yes)
-SLIDES_RUN := $(foreach n,$(SLIDES_STAGES),$(if \
-	$(findstring avx2,$(STAGE_CFLAGS_$(n))),$(SLIDES_AVX2),yes):$(n))
-SLIDES_RUN := $(patsubst yes:%,%,$(filter yes:%,$(SLIDES_RUN)))
+SLIDES_STAGES := $(SOLUTION_STAGES)
+SLIDES_RUN := $(RUN_SOLUTIONS)
 
 # slides_need(COMMAND, PACKAGES): apt-get install PACKAGES (as root or through sudo) when
 # COMMAND is not on the PATH.

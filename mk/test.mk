@@ -25,13 +25,7 @@ TEST_HDR := $(wildcard tests/*.h)
 COUNT_VARIANT := $(if $(findstring -count,$(VARIANT)),$(VARIANT),-count$(VARIANT))
 COUNT_CFLAGS := $(filter-out -DCOUNT_FLOPS,$(VARIANT_CFLAGS)) -DCOUNT_FLOPS
 
-CPU_HAS_AVX2 := $(shell grep -qw avx2 /proc/cpuinfo 2>/dev/null && echo yes)
-# stage_runs(N): non-empty when this machine can run stage N
-stage_runs = $(if $(findstring avx2,$(STAGE_CFLAGS_$(1))),$(CPU_HAS_AVX2),yes)
-
-SOLUTION_STAGES := $(foreach n,$(STAGES),$(if $(wildcard solutions/lab$(n)),$(n)))
-LAB_STAGES := $(foreach n,$(STAGES),$(if $(wildcard labs/lab$(n)),$(n)))
-RUN_SOLUTIONS := $(foreach n,$(SOLUTION_STAGES),$(if $(call stage_runs,$(n)),$(n)))
+# SOLUTION_STAGES, LAB_STAGES, RUN_SOLUTIONS and stage_runs come from the Makefile.
 RUN_LABS := $(foreach n,$(LAB_STAGES),$(if $(call stage_runs,$(n)),$(n)))
 NOT_RUN := $(sort $(foreach n,$(SOLUTION_STAGES) $(LAB_STAGES),\
 	$(if $(call stage_runs,$(n)),,$(n))))

@@ -97,14 +97,15 @@ def check(n: int) -> list[str]:
 def sync(n: int) -> None:
     lab, base = ROOT / "labs" / f"lab{n}", base_of(n)
     lab.mkdir(parents=True, exist_ok=True)
-    lab_files = source_files(lab)
-    for name, path in source_files(base).items():
-        if name in HAND_WRITTEN.get(n, set()):
+    lab_files, base_files = source_files(lab), source_files(base)
+    hand = HAND_WRITTEN.get(n, set())
+    for name, path in base_files.items():
+        if name in hand:
             continue
         old = lab_files[name].read_text() if name in lab_files else ""
         (lab / name).write_text(reinsert(old, path.read_text(), n))
     for name, path in lab_files.items():
-        if name not in source_files(base) and name not in HAND_WRITTEN.get(n, set()):
+        if name not in base_files and name not in hand:
             path.unlink()
 
 

@@ -34,9 +34,9 @@ def check(ok: bool, message: str, case: sc.Case, stage: int, what: str) -> None:
     """assert ok, unless a known bug of this stage explains the failure (then xfail)."""
     if ok:
         return
-    bug = sc.KNOWN_BUGS.get((case.name, what))
-    if bug and bug[0](stage):
-        pytest.xfail(f"{case.name}, stage {stage}: {bug[1]}")
+    bug = sc.known_bug(case.name, stage, what)
+    if bug:
+        pytest.xfail(f"{case.name}, stage {stage}: {bug}")
     raise AssertionError(f"{case.name}, stage {stage}: {message}")
 
 
@@ -105,12 +105,13 @@ def rule(ref: np.ndarray, img: np.ndarray) -> dict:
 def test_committed_files_match_the_generator():
     """scenes/stress/ is exactly what bench/stress_cases.py writes (regenerate with
     `python -m bench.stress_cases`)."""
-    for path, text in sc.expected_files().items():
+    files = sc.expected_files()
+    for path, text in files.items():
         assert path.exists(), f"{path} is missing: run python -m bench.stress_cases"
         assert path.read_text(encoding="ascii") == text, (
             f"{path} differs from the generator: run python -m bench.stress_cases")
     names = {p.name for p in sc.STRESS_DIR.glob("*.json")}
-    expected = {p.name for p in sc.expected_files() if p.suffix == ".json"}
+    expected = {p.name for p in files if p.suffix == ".json"}
     assert names == expected, f"stray or missing scene files: {names ^ expected}"
 
 
