@@ -87,17 +87,18 @@ class Context:
     root: Path = ROOT
     quotes: list[dict[str, Any]] = field(default_factory=list)  # every quote made, for tests
 
-    @property
-    def numbers(self) -> dict[str, Any]:
+    def measured(self, key: str) -> dict[str, Any]:
         if not self.metrics:
             raise DeckError("no measurements (run slides/measure.py first)")
-        return self.metrics["numbers"]
+        return self.metrics[key]
+
+    @property
+    def numbers(self) -> dict[str, Any]:
+        return self.measured("numbers")
 
     @property
     def pictures(self) -> dict[str, Any]:
-        if not self.metrics:
-            raise DeckError("no measurements (run slides/measure.py first)")
-        return self.metrics["pictures"]
+        return self.measured("pictures")
 
     def stage(self, n: int) -> dict[str, Any] | None:
         return self.numbers["stages"].get(str(n))
@@ -218,9 +219,14 @@ class Slide:
         return lines
 
 
+def room_height(text_lines: float) -> float:
+    """Pixels left for code on a slide below its heading and text_lines of text."""
+    return CONTENT_H - HEADING_H - TEXT_LINE_H * text_lines
+
+
 def code_font(lines: list[str], text_lines: float) -> tuple[int, int]:
     """(font px, most lines per slide) for a code block on a slide with text_lines of text."""
-    room_h = CONTENT_H - HEADING_H - TEXT_LINE_H * text_lines
+    room_h = room_height(text_lines)
     cols = max([len(line) for line in lines] + [40])
     by_width = CONTENT_W / (CODE_CHAR * cols + CODE_PAD_W)
     font = min(CODE_MAX_PX, by_width)
@@ -247,8 +253,7 @@ def code_slides(lines: list[str], lang: str, slide: Slide, prefixed: bool) -> st
             out.append(f"\n---\n\n# {slide.heading} (continued)\n")
             text_lines = 0
         font, _ = code_font(part, text_lines)
-        room_h = CONTENT_H - HEADING_H - TEXT_LINE_H * text_lines
-        font = min(font, int(room_h / ((len(part) + CODE_PAD_H) * CODE_LINE)))
+        font = min(font, int(room_height(text_lines) / ((len(part) + CODE_PAD_H) * CODE_LINE)))
         fence = fence_for(part)
         out.append(f"<style scoped>pre {{ font-size: {font}px; }}</style>\n\n"
                    f"{fence}{lang}\n" + "\n".join(part) + f"\n{fence}")

@@ -77,35 +77,34 @@ def tolerance() -> tuple[int, float]:
     return int(rule["threshold"]), float(rule["max_bad_fraction"])
 
 
-def read_rgb(path: Path) -> np.ndarray:
-    with Image.open(path) as im:
-        return np.asarray(im.convert("RGB"), dtype=np.int16)
+def to_png(ppm: Path, png: Path) -> np.ndarray:
+    """The picture of a PPM file saved as PNG; returns its pixels."""
+    with Image.open(ppm) as im:
+        rgb = im.convert("RGB")
+    rgb.save(png)
+    return np.asarray(rgb, dtype=np.int16)
 
 
-def compare(a: Path, b: Path, threshold: int) -> dict[str, Any]:
-    """The image tolerance's count: pixels with |dR| + |dG| + |dB| > threshold."""
-    x, y = read_rgb(a), read_rgb(b)
+def difference(x: np.ndarray, y: np.ndarray, what: str) -> np.ndarray:
+    """|dR| + |dG| + |dB| of every pixel of two pictures."""
     if x.shape != y.shape:
-        raise MeasureError(f"{a} and {b} differ in size")
-    total = np.abs(x - y).sum(axis=2)
+        raise MeasureError(f"{what} differ in size")
+    return np.abs(x - y).sum(axis=2)
+
+
+def compare(total: np.ndarray, threshold: int) -> dict[str, Any]:
+    """The image tolerance's count: pixels with |dR| + |dG| + |dB| > threshold."""
     return {"bad": int((total > threshold).sum()), "changed": int((total > 0).sum()),
             "pixels": int(total.size), "max_diff": int(total.max())}
 
 
-def diff_map(a: Path, b: Path, threshold: int, out: Path) -> None:
-    """b dimmed to grey; pixels that changed at all in amber, beyond the threshold in red."""
-    x, y = read_rgb(a), read_rgb(b)
-    total = np.abs(x - y).sum(axis=2)
+def diff_map(total: np.ndarray, y: np.ndarray, threshold: int, out: Path) -> None:
+    """y dimmed to grey; pixels that changed at all in amber, beyond the threshold in red."""
     grey = (y.mean(axis=2) * 0.35).astype(np.uint8)
     img = np.stack([grey, grey, grey], axis=2)
     img[total > 0] = (255, 190, 0)
     img[total > threshold] = (230, 20, 20)
     Image.fromarray(img, "RGB").save(out)
-
-
-def to_png(ppm: Path, png: Path) -> None:
-    with Image.open(ppm) as im:
-        im.convert("RGB").save(png)
 
 
 def fingerprint(paths: list[Path], settings: dict[str, Any]) -> str:
@@ -171,8 +170,7 @@ def numbers_from_csv(path: Path, stages: list[int]) -> dict[str, Any] | None:
         m["sqrt"] = num(row, "flops_sqrt")
         m["flops_per_cycle"] = num(row, "flops_per_cycle")
         for k in WORK_KEYS:
-            csv_key = {"exact_evals": "work_exact_evals", "bound_evals": "work_bound_evals"}
-            m[k] = num(row, csv_key.get(k, f"work_{k}"))
+            m[k] = num(row, f"work_{k}")
         out[str(s)] = m
     objects = got[stages[0]].get("objects")
     return {"scene": scene, "objects": int(objects) if objects else None, "width": int(w),
@@ -211,30 +209,34 @@ def pictures(bins: dict[int, Path], scene: Path, w: int, h: int, img: Path, jobs
     tmp = img / "ppm"
     tmp.mkdir(parents=True, exist_ok=True)
 
-    def shaded(s: int) -> dict[str, Any]:
+    def shaded(s: int) -> tuple[dict[str, Any], np.ndarray]:
         line = render(bins[s], scene, w, h, out=tmp / f"stage{s}.ppm")
-        to_png(tmp / f"stage{s}.ppm", img / f"stage{s}.png")
-        return line
+        return line, to_png(tmp / f"stage{s}.ppm", img / f"stage{s}.png")
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         steps_job = pool.submit(render, bins[stages[-1]], scene, w, h, tmp / "steps.ppm",
                                 "steps")
-        lines = dict(zip(stages, pool.map(shaded, stages)))
+        done = dict(zip(stages, pool.map(shaded, stages)))
         steps_line = steps_job.result()
     to_png(tmp / "steps.ppm", img / "steps.png")
+    first = stages[0]
+
+    def against(a: int, b: int) -> np.ndarray:
+        return difference(done[a][1], done[b][1], f"the pictures of stages {a} and {b}")
+
     out: dict[str, Any] = {"scene": scene.stem, "width": w, "height": h,
                            "steps_stage": stages[-1], "stages": {}}
     for s in stages:
-        line = lines[s]
+        line = done[s][0]
         p: dict[str, Any] = {"nonfinite": line["nonfinite"], "hits": line["hits"],
                              "primary_steps": line["primary_steps"]}
-        if s - 1 in lines:
-            p["vs_prev"] = compare(tmp / f"stage{s - 1}.ppm", tmp / f"stage{s}.ppm", threshold)
-            diff_map(tmp / f"stage{s - 1}.ppm", tmp / f"stage{s}.ppm", threshold,
-                     img / f"diff{s}.png")
-        if s != stages[0]:
-            p["vs_first"] = compare(tmp / f"stage{stages[0]}.ppm", tmp / f"stage{s}.ppm",
-                                    threshold)
+        if s - 1 in done:
+            total = against(s - 1, s)
+            p["vs_prev"] = compare(total, threshold)
+            diff_map(total, done[s][1], threshold, img / f"diff{s}.png")
+        if s != first:
+            same = s - 1 == first  # then vs_prev compared this pair already
+            p["vs_first"] = p["vs_prev"] if same else compare(against(first, s), threshold)
         out["stages"][str(s)] = p
     out["primary_steps"] = steps_line["primary_steps"]
     out["hits"] = steps_line["hits"]
@@ -323,6 +325,7 @@ def main(argv: list[str] | None = None) -> int:
     figures.sphere_tracing(img / "sphere-tracing.png")
     figures.enclosing_sphere(img / "enclosing-sphere.png")
 
+    model = cpu_model()
     numbers = None
     if use_csv:  # every stage of the ladder when the file has them, else those run here
         numbers = numbers_from_csv(csv_path, ladder) or numbers_from_csv(csv_path, stages)
@@ -331,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
     if numbers is not None:
         numbers["source"] = "bench"
         written = time.strftime("%Y-%m-%d", time.localtime(csv_path.stat().st_mtime))
-        numbers["how"] = f"make bench of {written} (build/bench/results.csv), {cpu_model()}"
+        numbers["how"] = f"make bench of {written} (build/bench/results.csv), {model}"
     else:
         w, h = args.size
         log(f"numbers: counting builds and {args.rounds} alternating timed rounds of "
@@ -339,8 +342,8 @@ def main(argv: list[str] | None = None) -> int:
         numbers = measure_numbers(bins, counts, args.scene, w, h, args.rounds, cpu, args.jobs)
         numbers["source"] = "measured"
         numbers["how"] = (f"make slides, minimum of {args.rounds} alternating runs"
-                          + (f" on core {cpu}" if cpu else "") + f", {cpu_model()}")
-    numbers["cpu"] = cpu_model()
+                          + (f" on core {cpu}" if cpu else "") + f", {model}")
+    numbers["cpu"] = model
     numbers["when"] = time.strftime("%Y-%m-%d")
     data = {"fingerprint": key, "ladder": ladder, "stages": stages, "numbers": numbers,
             "pictures": pics, "tolerance": {"threshold": threshold, "max_bad_fraction": max_bad}}

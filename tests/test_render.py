@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.common import params_defaults
 from grader import compare, imageio
 from renderkit import (BUILD, COMMITTED_SCENES, PAPER_SCENES, REFERENCES, RENDERER_NAMES,
                        REPO, SMALL_SCENE, Renderer, json_line, renderer_for, run_render,
@@ -35,13 +36,31 @@ PAPER_IDS = [p.stem for p in PAPER] or ["absent"]
 PAPER_W, PAPER_H = 480, 270
 SMALL_W, SMALL_H = 160, 90
 AOVS = ["shaded", "depth", "normal", "id", "steps"]
-MAX_DISTANCE = 100.0  # common/params.h: the depth of a miss
-MAX_STEPS = 1024      # common/params.h: the step cap of a march
+PARAMS = params_defaults(REPO / "common" / "params.h")
+MAX_DISTANCE = PARAMS["MAX_DISTANCE"]  # the depth of a miss
+MAX_STEPS = PARAMS["MAX_STEPS"]        # the step cap of a march
 
 
 def _small(renderer: Renderer, scene: Path, out: Path, *extra: str):
     return run_render(renderer, scene, "-W", str(SMALL_W), "-H", str(SMALL_H), "-o", out,
                       *extra)
+
+
+@pytest.fixture(scope="module")
+def small_ppm(tmp_path_factory: pytest.TempPathFactory):
+    """The bytes of a renderer's small PPM of a scene, rendered once per module: the byte
+    tests below compare one build against several others on the same scenes."""
+    folder = tmp_path_factory.mktemp("small")
+    done: dict[tuple[str, Path], bytes] = {}
+
+    def get(renderer: Renderer, scene: Path) -> bytes:
+        if (renderer.name, scene) not in done:
+            out = folder / f"{renderer.name}-{scene.stem}.ppm"
+            json_line(_small(renderer, scene, out))
+            done[(renderer.name, scene)] = out.read_bytes()
+        return done[(renderer.name, scene)]
+
+    return get
 
 
 # ---- the paper scenes against the published renderer ----
@@ -198,23 +217,17 @@ def knob_build(tmp_path_factory: pytest.TempPathFactory):
 
 
 @pytest.mark.parametrize("stage,knob", SKIP_KNOBS, ids=[f"{s}-{k}" for s, k in SKIP_KNOBS])
-def test_skipping_work_changes_no_byte(knob_build, tmp_path: Path, stage: str,
-                                       knob: str) -> None:
+def test_skipping_work_changes_no_byte(knob_build, small_ppm, stage: str, knob: str) -> None:
     without = knob_build(stage, knob)
     for scene in SKIP_SCENES:
-        a, b = tmp_path / f"{scene.stem}-{stage}.ppm", tmp_path / f"{scene.stem}-{knob}.ppm"
-        json_line(_small(renderer_for(stage), scene, a))
-        json_line(_small(without, scene, b))
-        assert a.read_bytes() == b.read_bytes(), (
+        assert small_ppm(renderer_for(stage), scene) == small_ppm(without, scene), (
             f"{stage} with -D{knob} renders {scene.name} differently: skipping work "
             "changed the picture")
 
 
-def test_stage4_renders_the_bytes_of_stage3(tmp_path: Path) -> None:
+def test_stage4_renders_the_bytes_of_stage3(small_ppm) -> None:
     for scene in COMMITTED_SCENES + PAPER:
-        out = {}
-        for stage in ("solution3", "solution4"):
-            out[stage] = tmp_path / f"{stage}-{scene.stem}.ppm"
-            json_line(_small(renderer_for(stage), scene, out[stage]))
-        assert out["solution3"].read_bytes() == out["solution4"].read_bytes(), (
+        ppm = {stage: small_ppm(renderer_for(stage), scene)
+               for stage in ("solution3", "solution4")}
+        assert ppm["solution3"] == ppm["solution4"], (
             f"{scene.name}: stage 4 (enclosing spheres, step bound) differs from stage 3")
