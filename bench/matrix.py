@@ -57,6 +57,12 @@ def run(args: argparse.Namespace) -> int:
             name = slug(cc, opt)
             row: dict[str, Any] = {"stage": stage, "compiler": cc, "flags": opt,
                                    "build": f"build/matrix/{name}"}
+            if (cc, opt) != BASELINE and BASELINE not in images:
+                # every comparison is against gcc -O3: without it there is nothing to check
+                row["problem"] = "not compared: gcc -O3 does not build"
+                rows.append(row)
+                failures += 1
+                continue
             try:
                 binary = common.build(Build(stage, OUT / name, cc=cc, opt=opt))
             except BuildError as error:

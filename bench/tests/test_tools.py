@@ -196,3 +196,23 @@ def test_time_basis_switches_to_cpu_time_on_a_busy_machine():
     assert busy[0]["time_s"] == 1.0
     t = common.Timing(seconds=[2.0, 3.0], cycles=[1, 2], cpu=[1.0, 1.1])
     assert t.contention == pytest.approx(2.0)
+
+
+def test_matrix_reports_a_missing_baseline_instead_of_crashing(tmp_path, monkeypatch):
+    """When gcc -O3 does not build, no other build can be compared: each says so."""
+    from bench import matrix
+
+    def build(spec):
+        if (spec.cc, spec.opt) == matrix.BASELINE:
+            raise common.BuildError("gcc -O3: simulated failure")
+        raise AssertionError(f"built {spec.cc} {spec.opt} with no baseline to compare to")
+
+    monkeypatch.setattr(matrix, "OUT", tmp_path)
+    monkeypatch.setattr(matrix.shutil, "which", lambda cc: f"/usr/bin/{cc}")
+    monkeypatch.setattr(common, "build", build)
+    args = matrix.argparse.Namespace(stages="1", compilers="gcc clang")
+    assert matrix.run(args) == 1
+    rows = (tmp_path / "matrix.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 * len(matrix.LEVELS)  # header, then every combination
+    assert sum("not compared: gcc -O3 does not build" in r for r in rows) == 2 * len(
+        matrix.LEVELS) - 1
