@@ -23,6 +23,7 @@ from rich.console import Console
 
 from grader import extract, sandbox
 from grader import report as reports
+from grader.batch import hidden_paths
 from grader.config import PACKAGE, Layout, Rules, common_names
 from grader.grade import Session, Settings, environment
 from grader.scenes import copy_paper_scenes
@@ -174,8 +175,8 @@ def autograde(layout: Layout, rules: Rules, lab: int, root: Path, settings: Sett
     try:
         sub = extract.load(submission, lab, common_names(layout))
         sub.name = "submission"
-        hidden = [layout.root, out, submission]
-        with sandbox.acquire(hidden) as box:
+        # what batch grading hides, the same way: the checkouts, ../shared, in and out
+        with sandbox.acquire(hidden_paths(layout, out, submission)) as box:
             session = Session(layout, rules, lab, settings, box, joint=True)
             session.prepare()
             rep = session.grade(sub, out / "details")

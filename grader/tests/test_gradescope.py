@@ -11,10 +11,13 @@ import zipfile
 from pathlib import Path
 
 import fakes
+import pytest
 from fakes import quick_args
+from rich.console import Console
 
-from grader import gradescope
-from grader.config import Layout, load_rules
+from grader import batch, gradescope
+from grader.config import PACKAGE, Layout, load_rules
+from grader.grade import Settings
 
 
 def test_archive_and_a_local_autograder_run(fake_lab: fakes.FakeLab, tmp_path: Path) -> None:
@@ -66,3 +69,30 @@ def test_results_of_a_build_failure_add_up() -> None:
     assert results["score"] == 0.0 and results["execution_time"] == 3
     assert sum(t["max_score"] for t in results["tests"]) == 100.0
     assert results["tests"][0]["status"] == "failed" and "boom" in results["tests"][0]["output"]
+
+
+def test_autograde_hides_what_batch_grading_hides(fake_lab: fakes.FakeLab, tmp_path: Path,
+                                                   monkeypatch) -> None:
+    """Student code must not see the checkouts (solutions, hidden seeds), ../shared or the
+    results, under Gradescope as in batch grading."""
+    layout = Layout(fake_lab.root)
+    root = tmp_path / "autograder"
+    shutil.copytree(fakes.make_submissions(fake_lab, tmp_path / "subs",
+                                           only={"correct"})["correct"], root / "submission")
+    seen: dict[str, list[Path]] = {}
+
+    class Stop(Exception):
+        pass
+
+    def acquire(hidden=(), pin=True):
+        seen["hidden"] = [Path(p) for p in hidden]
+        raise Stop
+
+    monkeypatch.setattr(gradescope.sandbox, "acquire", acquire)
+    with pytest.raises(Stop), open(os.devnull, "w") as sink:
+        gradescope.autograde(layout, load_rules(), fake_lab.lab, root, Settings(),
+                             Console(file=sink))
+    hidden = seen["hidden"]
+    assert hidden == batch.hidden_paths(layout, root / "results", root / "submission")
+    assert {layout.root, PACKAGE.parent, root / "results", root / "submission"} <= set(hidden)
+    assert json.loads((root / "results" / "results.json").read_text())["score"] == 0
