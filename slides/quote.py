@@ -14,10 +14,14 @@ always a substring of its file, and a slide can never show code that is not in t
 
 from __future__ import annotations
 
+import bisect
 import difflib
 import re
 from dataclasses import dataclass
 from pathlib import Path
+
+# comments and literals blanked, lengths kept: braces and semicolons in them do not count
+from grader.csource import strip_comments
 
 IDENT = re.compile(r"[A-Za-z_]\w*")
 
@@ -33,46 +37,6 @@ class Definition:
     first: int       # 0-based index of its first line, its comment included
     start: int       # 0-based index of the line where the definition itself starts
     end: int         # 0-based index one past its last line
-
-
-def _blank_code(text: str) -> str:
-    """text with comments, strings and character literals replaced by spaces (newlines kept),
-    so that braces and semicolons in them do not count."""
-    out = list(text)
-    i, n = 0, len(text)
-    while i < n:
-        c = text[i]
-        if text.startswith("/*", i):
-            j = text.find("*/", i + 2)
-            j = n if j < 0 else j + 2
-        elif text.startswith("//", i):
-            j = text.find("\n", i)
-            j = n if j < 0 else j
-        elif c in "\"'":
-            j = i + 1
-            while j < n and text[j] != c and text[j] != "\n":
-                j += 2 if text[j] == "\\" else 1
-            j = min(j + 1, n)
-        else:
-            i += 1
-            continue
-        for k in range(i, j):
-            if out[k] != "\n":
-                out[k] = " "
-        i = j
-    return "".join(out)
-
-
-def _line_of(offsets: list[int], pos: int) -> int:
-    """Index of the line that holds character `pos` (offsets: start of every line)."""
-    lo, hi = 0, len(offsets) - 1
-    while lo < hi:
-        mid = (lo + hi + 1) // 2
-        if offsets[mid] <= pos:
-            lo = mid
-        else:
-            hi = mid - 1
-    return lo
 
 
 def before_bracket(text: str) -> str:
@@ -135,7 +99,7 @@ def definitions(text: str) -> list[Definition]:
     for line in lines:
         offsets.append(pos)
         pos += len(line) + 1
-    code = _blank_code(text)
+    code = strip_comments(text)
     defs: list[Definition] = []
     i, n = 0, len(code)
     while i < n:
@@ -171,8 +135,8 @@ def definitions(text: str) -> list[Definition]:
         found = _name_of(chunk)
         if found:
             name, kind = found
-            first_line = _line_of(offsets, start)
-            last_line = _line_of(offsets, max(start, i - 1))
+            first_line = bisect.bisect_right(offsets, start) - 1
+            last_line = bisect.bisect_right(offsets, max(start, i - 1)) - 1
             defs.append(Definition(name, kind, _comment_above(lines, first_line), first_line,
                                    last_line + 1))
     return defs
