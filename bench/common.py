@@ -482,6 +482,22 @@ def rel(path: Path) -> str:
         return str(path)
 
 
+def run_or_replot(parser: Any, argv: list[str] | None, saved: Path, redraws: str,
+                  run: Callable[[Any], Any],
+                  finish: Callable[[list[dict[str, Any]], dict[str, Any], Any], Any]) -> int:
+    """A benchmark's main: run(args), or with --replot only finish(rows, meta, console)
+    from `saved`, the JSON ({"rows", "meta"}) the last run wrote."""
+    parser.add_argument("--replot", action="store_true",
+                        help=f"{redraws} from {rel(saved)}, without running anything")
+    args = parser.parse_args(argv)
+    if args.replot:
+        data = read_json(saved)
+        finish(data["rows"], data["meta"], console())
+    else:
+        run(args)
+    return 0
+
+
 def console():
     """A rich console (colour when on a terminal, plain text in logs)."""
     import shutil

@@ -325,15 +325,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scene", help="scene file (default scenes/mixed_50.json)")
     parser.add_argument("--width", type=int)
     parser.add_argument("--height", type=int)
-    parser.add_argument("--replot", action="store_true", help="recompute the verdicts, the "
-                        "fronts, the table and the figure from build/bench/error_study.json")
-    args = parser.parse_args(argv)
-    if args.replot:
-        data = common.read_json(OUT / "error_study.json")
-        finish(data["rows"], data["meta"], common.console())
-    else:
-        run(args)
-    return 0
+    return common.run_or_replot(parser, argv, OUT / "error_study.json",
+                                "recompute the verdicts, the fronts, the table and the figure",
+                                run, finish)
 
 
 if __name__ == "__main__":

@@ -258,15 +258,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stages", help="stages to run (default: every existing one)")
     parser.add_argument("--width", type=int)
     parser.add_argument("--height", type=int)
-    parser.add_argument("--replot", action="store_true", help="redraw the figures and the "
-                        "table from build/bench/results.json")
-    args = parser.parse_args(argv)
-    if args.replot:
-        data = common.read_json(OUT / "results.json")
-        write_outputs(data["rows"], data["meta"], common.console())
-    else:
-        run(args)
-    return 0
+    return common.run_or_replot(parser, argv, OUT / "results.json",
+                                "redraw the figures and the table", run, write_outputs)
 
 
 if __name__ == "__main__":

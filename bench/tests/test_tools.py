@@ -216,3 +216,28 @@ def test_matrix_reports_a_missing_baseline_instead_of_crashing(tmp_path, monkeyp
     assert len(rows) == 1 + 2 * len(matrix.LEVELS)  # header, then every combination
     assert sum("not compared: gcc -O3 does not build" in r for r in rows) == 2 * len(
         matrix.LEVELS) - 1
+
+
+def test_run_or_replot_redraws_from_the_saved_run_without_running(tmp_path):
+    import argparse
+
+    saved = tmp_path / "results.json"
+    saved.write_text('{"rows": [{"stage": 1}], "meta": {"size": "1x1"}}')
+    calls = []
+
+    def parser():
+        p = argparse.ArgumentParser()
+        p.add_argument("--quick", action="store_true")
+        return p
+
+    def run(args):
+        calls.append(("run", args.quick))
+
+    def finish(rows, meta, con):
+        calls.append(("finish", rows, meta))
+
+    assert common.run_or_replot(parser(), ["--replot"], saved, "redraw", run, finish) == 0
+    assert calls == [("finish", [{"stage": 1}], {"size": "1x1"})]
+    calls.clear()
+    assert common.run_or_replot(parser(), ["--quick"], saved, "redraw", run, finish) == 0
+    assert calls == [("run", True)]
