@@ -58,7 +58,9 @@ static char *J(const char *s)
 }
 
 /* BASE with its one occurrence of `from` replaced by `to` (both in ' form). */
-static char *with(const char *from, const char *to)
+/* The base scene with `from` (which must occur once) replaced by `to`, and, unless
+ * keep_rest, everything after it cut. */
+static char *spliced(const char *from, const char *to, int keep_rest)
 {
     const char *at = strstr(BASE, from);
     cr_assert(at, "test bug: \"%s\" is not in the base scene", from);
@@ -68,11 +70,16 @@ static char *with(const char *from, const char *to)
     cr_assert(s, "out of memory");
     memcpy(s, BASE, a);
     memcpy(s + a, to, nt);
-    strcpy(s + a + nt, at + nf);
+    strcpy(s + a + nt, keep_rest ? at + nf : "");
     char *j = J(s);
     free(s);
     return j;
 }
+
+static char *with(const char *from, const char *to) { return spliced(from, to, 1); }
+
+/* The base scene up to `from`, then `to` instead of the rest. */
+static char *cut_at(const char *from, const char *to) { return spliced(from, to, 0); }
 
 /* The scene must be rejected with "NAME: FIELD: ..." on one line, and left empty. */
 static void expect_error_n(const char *json, size_t len, const char *field, const char *what)
@@ -171,11 +178,7 @@ Test(loader, missing_fields)
                  "camera.position.x", "no x");
     expect_error(with(LIGHT ", ", ""), "pointlight", "no light");
     expect_error(with("'emission'", "'emissions'"), "pointlight.emission", "no emission");
-    char *no_objects = J(BASE);
-    char *cut = strstr(no_objects, ", \"objects\"");
-    cr_assert(cut, "test bug: no objects in the base scene");
-    strcpy(cut, "}");
-    expect_error(no_objects, "objects", "no objects");
+    expect_error(cut_at(", 'objects'", "}"), "objects", "no objects");
     expect_error(with("'kind': 'sphere', ", ""), "objects[1].kind", "no kind");
     expect_error(with(", 'params': {'radius': 0.75}", ""), "objects[1].params", "no params");
     expect_error(with("'params': {'radius': 0.75}", "'params': {'r': 0.75}"),
@@ -208,11 +211,7 @@ Test(loader, wrong_types)
     expect_error(with("'y': 100", "'y': true"), "pointlight.position.y", "y as a boolean");
     expect_error(with(" 'objects': [", " 'objects': {'list': ["), "JSON",
                  "an unbalanced object");
-    char *objects_object = J(BASE);
-    char *open = strstr(objects_object, "\"objects\": [");
-    cr_assert(open, "test bug");
-    strcpy(open, "\"objects\": {}}");
-    expect_error(objects_object, "objects", "objects as an object");
+    expect_error(cut_at("'objects': [", "'objects': {}}"), "objects", "objects as an object");
     expect_error(with("'kind': 'sphere'", "'kind': 1"), "objects[1].kind", "kind a number");
     expect_error(with("'radius': 0.75", "'radius': '0.75'"), "objects[1].params.radius",
                  "radius as a string");
