@@ -160,7 +160,10 @@ def scene_to_json(scene: Scene) -> str:
 
 
 def write_scene(scene: Scene, path: str | os.PathLike[str]) -> Path:
-    """Write the scene through a temporary file in the target's folder, then rename it."""
+    """Write the scene through a temporary file in the target's folder, then rename it.
+
+    As grader.imageio.atomic_write_bytes does; this script runs alone (the grader runs it in
+    checkouts that hold no grader/), so it keeps its own copy."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.",
