@@ -197,9 +197,16 @@ static int load_object(load_ctx *c, const cJSON *j, int index, object_desc *o)
     o->kind = KIND_COUNT;
     for (int k = 0; k < KIND_COUNT; k++)
         if (strcmp(kind->valuestring, shape_kind_names[k]) == 0) o->kind = (shape_kind)k;
-    if (o->kind == KIND_COUNT)
-        return fail(c, sub, "unknown kind \"%.40s\" (expected plane, sphere, box, torus, "
-                    "cone or octahedron)", kind->valuestring);
+    if (o->kind == KIND_COUNT) {
+        /* the name is the file's: shown as printable ASCII, so the message stays one line */
+        char shown[41];
+        size_t n = 0;
+        for (const char *k = kind->valuestring; *k && n < sizeof shown - 1; k++, n++)
+            shown[n] = *k >= 0x20 && *k < 0x7f ? *k : '?';
+        shown[n] = 0;
+        return fail(c, sub, "unknown kind \"%s\" (expected plane, sphere, box, torus, "
+                    "cone or octahedron)", shown);
+    }
     /* planes ignore position and rotation, so the file may leave them out */
     int optional = o->kind == KIND_PLANE;
     const char *vec_names[2] = {"position", "rotation"};
