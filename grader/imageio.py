@@ -205,11 +205,16 @@ def read_png(path: PathLike) -> np.ndarray:
     return _decode_png(path, path)
 
 
+# What Pillow raises on a broken file, besides OSError: ValueError and SyntaxError from its
+# parsers (a short chunk), and DecompressionBombError for a size far beyond any render.
+_PILLOW_ERRORS = (OSError, ValueError, SyntaxError, EOFError, Image.DecompressionBombError)
+
+
 def _decode_png(source: PathLike | io.BytesIO, path: PathLike) -> np.ndarray:
     try:
         with Image.open(source) as image:
             return np.asarray(image.convert("RGB"), dtype=np.uint8).copy()
-    except OSError as error:
+    except _PILLOW_ERRORS as error:
         raise ValueError(f"{path}: cannot read image: {error}") from None
 
 
