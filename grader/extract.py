@@ -10,11 +10,15 @@ everything else (a Makefile, common/, tests/): the grader builds with its own co
 
 from __future__ import annotations
 
+import bz2
+import gzip
 import hashlib
+import io
 import os
 import stat
 import tarfile
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
@@ -22,6 +26,9 @@ MAX_FILES = 2000
 MAX_TOTAL = 32 << 20  # bytes, all entries together
 MAX_FILE = 4 << 20
 MAX_SOURCES = 64
+# The most bytes read out of a tar's compression, headers and padding included: the entries'
+# MAX_TOTAL and as much again for their headers and folders.
+MAX_TAR_STREAM = 2 * MAX_TOTAL
 ARCHIVE_SUFFIXES = (".tar.gz", ".tgz", ".zip", ".tar")
 
 
@@ -39,6 +46,19 @@ class Unsafe(Exception):
     pass
 
 
+class Unreadable(Exception):
+    pass
+
+
+# What reading broken archive bytes raises, besides what the zipfile and tarfile modules
+# raise themselves: OSError (gzip's and bz2's errors among them), EOFError for a stream cut
+# short, zlib's own error for corrupt deflate data, NotImplementedError for a zip feature
+# Python lacks (a newer zip version, a compression method), UnicodeDecodeError for a zip
+# entry name flagged UTF-8 that is not.
+UNREADABLE = (Unreadable, OSError, zipfile.BadZipFile, tarfile.TarError, EOFError, zlib.error,
+              NotImplementedError, UnicodeDecodeError)
+
+
 def submission_name(entry: Path) -> str:
     name = entry.name
     for suffix in ARCHIVE_SUFFIXES:
@@ -54,7 +74,20 @@ def is_submission(entry: Path) -> bool:
         entry.is_file() and entry.name.endswith(ARCHIVE_SUFFIXES))
 
 
+def _utf8_name(name: str) -> str:
+    """The name, if it is text: tarfile and os.walk hand bytes that are not UTF-8 over as
+    surrogates, which no report, digest or compiler command can write."""
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        raise Unreadable(f"{name!r}: a name that is not UTF-8") from None
+    return name
+
+
 def _safe_name(name: str) -> str:
+    if not name:  # zipfile's is_dir() fails on it
+        raise Unsafe("an entry without a name")
+    _utf8_name(name)
     path = PurePosixPath(name.replace("\\", "/"))
     if path.is_absolute() or name.startswith("/"):
         raise Unsafe(f"absolute path {name!r}")
@@ -74,7 +107,7 @@ class _Budget:
         if self.files > MAX_FILES:
             raise Unsafe(f"more than {MAX_FILES} files")
         if size > MAX_FILE:
-            raise Unsafe(f"{name}: {size} bytes, more than {MAX_FILE}")
+            raise Unsafe(f"{name!r}: {size} bytes, more than {MAX_FILE}")
         if self.total > MAX_TOTAL:
             raise Unsafe(f"more than {MAX_TOTAL} bytes in all")
 
@@ -86,13 +119,13 @@ def _read_folder(root: Path) -> dict[str, bytes]:
         for name in dirs + names:
             full = Path(folder) / name
             info = full.lstat()
-            rel = str(full.relative_to(root))
+            rel = _utf8_name(str(full.relative_to(root)))
             if stat.S_ISLNK(info.st_mode):
-                raise Unsafe(f"{rel} is a symbolic link")
+                raise Unsafe(f"{rel!r} is a symbolic link")
             if stat.S_ISDIR(info.st_mode):
                 continue
             if not stat.S_ISREG(info.st_mode):
-                raise Unsafe(f"{rel} is not a regular file")
+                raise Unsafe(f"{rel!r} is not a regular file")
             budget.take(rel, info.st_size)
             entries[rel] = full.read_bytes()
     return entries
@@ -106,32 +139,67 @@ def _read_zip(path: Path) -> dict[str, bytes]:
             name = _safe_name(info.filename)
             mode = info.external_attr >> 16
             if stat.S_ISLNK(mode):
-                raise Unsafe(f"{name} is a symbolic link")
+                raise Unsafe(f"{name!r} is a symbolic link")
             if info.is_dir():
                 continue
             if stat.S_IFMT(mode) not in (0, stat.S_IFREG):  # 0: written without a type
-                raise Unsafe(f"{name} is not a regular file")
+                raise Unsafe(f"{name!r} is not a regular file")
             budget.take(name, info.file_size)
+            if info.flag_bits & 0x1:  # zipfile would raise RuntimeError, wanting a password
+                raise Unreadable(f"{name!r} is encrypted")
+            if info.compress_type == zipfile.ZIP_LZMA:  # its header sets its memory (to 4 GiB)
+                raise Unsafe(f"{name!r} is LZMA-compressed (use deflate)")
             with archive.open(info) as handle:
                 data = handle.read(MAX_FILE + 1)
             if len(data) > MAX_FILE:
-                raise Unsafe(f"{name} expands beyond {MAX_FILE} bytes")
+                raise Unsafe(f"{name!r} expands beyond {MAX_FILE} bytes")
             entries[name] = data
     return entries
+
+
+class _Capped(io.RawIOBase):
+    """A stream of at most `cap` bytes: tarfile reads a long-name or pax header whole, and its
+    size is the archive's to choose, so a tiny compressed archive could ask for gigabytes."""
+
+    def __init__(self, stream: io.BufferedIOBase, cap: int) -> None:
+        self.stream, self.left = stream, cap
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer) -> int:
+        if self.left <= 0:
+            raise Unsafe(f"more than {MAX_TAR_STREAM} bytes of tar stream")
+        data = self.stream.read(min(len(buffer), self.left))
+        self.left -= len(data)
+        buffer[:len(data)] = data
+        return len(data)
+
+
+def _tar_stream(raw: io.BufferedReader) -> io.BufferedIOBase:
+    """gzip, bzip2 or no compression, by the first bytes; not xz, whose header sets the
+    memory its decoder takes (up to 1.5 GiB)."""
+    magic = raw.peek(3)[:3]
+    if magic[:2] == b"\x1f\x8b":
+        return gzip.GzipFile(fileobj=raw)
+    if magic == b"BZh":
+        return bz2.BZ2File(raw)
+    return raw
 
 
 def _read_tar(path: Path) -> dict[str, bytes]:
     entries: dict[str, bytes] = {}
     budget = _Budget()
-    with tarfile.open(path, "r:*") as archive:
+    with open(path, "rb") as raw, tarfile.open(
+            fileobj=_Capped(_tar_stream(raw), MAX_TAR_STREAM), mode="r|") as archive:
         for member in archive:
             name = _safe_name(member.name)
             if member.issym() or member.islnk():
-                raise Unsafe(f"{name} is a link")
+                raise Unsafe(f"{name!r} is a link")
             if member.isdir():
                 continue
             if not member.isfile():
-                raise Unsafe(f"{name} is not a regular file")
+                raise Unsafe(f"{name!r} is not a regular file")
             budget.take(name, member.size)
             handle = archive.extractfile(member)
             entries[name] = handle.read() if handle is not None else b""
@@ -163,8 +231,9 @@ def load(entry: Path, lab: int, common_names: set[str]) -> Submission:
     except Unsafe as error:
         sub.problems.append(f"unsafe submission: {error}")
         return sub
-    except (OSError, zipfile.BadZipFile, tarfile.TarError, EOFError) as error:
-        sub.problems.append(f"unreadable submission: {error}")
+    except UNREADABLE as error:
+        # one line, whatever the library's message holds
+        sub.problems.append(f"unreadable submission: {' '.join(str(error).split())}")
         return sub
     folder = _lab_folder(entries, lab)
     if folder is None:
@@ -181,6 +250,9 @@ def load(entry: Path, lab: int, common_names: set[str]) -> Submission:
             digest.update(path.name.encode() + b"\0" + entries[name] + b"\0")
         else:
             sub.ignored.append(name)
+    if not sub.sources:  # every C file is named like one of common/'s: nothing to grade
+        sub.problems.append(f"no C source files found in {folder} besides those named like "
+                            "common/'s, which the grader ignores")
     if len(sub.sources) > MAX_SOURCES:
         sub.problems.append(f"more than {MAX_SOURCES} source files")
     sub.digest = digest.hexdigest()
