@@ -6,7 +6,8 @@
 #                        $(BUILD)/NAME/test_unit from tests/*.c, and, where tests/labN/
 #                        has tests, $(BUILD)/NAME-count/test_labN (counting build);
 #                        LAB_TESTS=no leaves out the latter
-#   make test            everything: deps, every stage and lab, unit tests, pytest
+#   make test            everything: deps, every stage and lab, unit tests, the fuzz
+#                        regression corpus (make fuzz-replay, mk/fuzz.mk), pytest
 #   make check           sanitizer builds (DEBUG=1) of every solution: unit tests, renders
 #   make valgrind        memcheck of $(BUILD)/solution1/render, good and bad input
 #
@@ -124,6 +125,7 @@ test: deps
 	@set -e; for t in $(foreach n,$(filter-out 1,$(RUN_LABS)),unit-lab$(n)) \
 		$(if $(filter 1,$(RUN_LABS)),expect-fail-lab1); do \
 	  $(MAKE) --no-print-directory $$t LAB_TESTS=no; done
+	$(MAKE) --no-print-directory fuzz-replay
 	BUILD=$(BUILD) $(VENV)/bin/python -m pytest $(PYTEST_ARGS)
 
 # ---- make check: sanitizers ----

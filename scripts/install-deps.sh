@@ -14,7 +14,7 @@ set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-PACKAGES=(build-essential pkg-config libcjson-dev libcriterion-dev valgrind clang)
+PACKAGES=(build-essential pkg-config libcjson-dev libcriterion-dev valgrind clang libclang-rt-dev)
 PYTHON=${PYTHON:-python3}
 VENV=${VENV:-.venv}
 REQUIREMENTS=requirements.txt
