@@ -127,7 +127,7 @@ static void check_rejection(const uint8_t *data, size_t size, const scene_desc *
         cJSON *root = cJSON_ParseWithLengthOpts((const char *)data, size, &end, 0);
         int top_ok = root && cJSON_IsObject(root);
         if (top_ok) {
-            while (end < (const char *)data + size && strchr(" \t\n\r", *end) && *end) end++;
+            while (end < (const char *)data + size && *end && strchr(" \t\n\r", *end)) end++;
             top_ok = end == (const char *)data + size;
         }
         cJSON_Delete(root);
