@@ -1,14 +1,40 @@
-/* normal_fd.c: the normalised gradient of one object's distance, estimated
- * with central differences of step NORMAL_DELTA (world units), or larger far
- * from the origin: p + h must differ from p by many units in the last place,
- * so h is at least 32 such units of the largest coordinate. */
+/* normal_fd.c: the normalised gradient of one object's distance d, estimated
+ * with central differences: g_i = d(p + h e_i) - d(p - h e_i), six calls.
+ *
+ * The step h weighs two errors against each other.
+ * - Truncation grows with h: the difference averages the gradient over
+ *   [p - h, p + h], so it is off by about (h / R)^2 / 6 on a surface of
+ *   curvature radius R, and it blends the two faces of an edge over a band of
+ *   width 2h.
+ * - Rounding shrinks with h: a distance at a world point whose largest
+ *   coordinate is L is off by a few units in the last place of L (about
+ *   REAL_EPSILON * L: stage 1's 4x4 transform rounds products of size L and
+ *   then cancels the object's position), and the difference divides that
+ *   error by 2h.
+ * Both scale with the scene, so h follows the scale of the point, the hit
+ * distance t, as the hit threshold HIT_EPS * t does: h = NORMAL_DELTA * t is
+ * the same fraction of a pixel at every scale (3e-5 t: 0.06 of a pixel at 1080
+ * rows and fov 30, a 33rd of the hit threshold). Measured against analytic
+ * normals in double precision at t ~ 15 (bench/README.md, "Scale and
+ * offset"), 2e-5 to 3e-5 is the optimum in float: 1e-4 blurs the edges of
+ * boxes and octahedra, 1e-5 shows rounding noise on tori.
+ *
+ * Far from the origin (L much larger than t) rounding wins: h never goes
+ * below 32 units in the last place of L, which keeps p +- h distinct from p
+ * and the rounding error of each component to a few percent. In float
+ * this floor takes over beyond L = 8 t (at 1e4 from the origin it is 0.04,
+ * where a float's spacing is 1e-3), and there the normal is only as good as
+ * the distances allow (24 to 64 units measured, 32 the best at 1e3 from the
+ * origin); in double precision it takes over beyond L = 4e9 t. */
 #include "normal_fd.h"
 #include "params.h"
 
-vec3 normal_by_differences(const scene *s, int index, vec3 p)
+#define ROUNDING_FLOOR_ULPS 32
+
+vec3 normal_by_differences(const scene *s, int index, vec3 p, real t)
 {
     real largest = real_max(fabs(p.x), real_max(fabs(p.y), fabs(p.z)));
-    const real h = real_max(NORMAL_DELTA, largest * 32 * REAL_EPSILON);
+    const real h = real_max(NORMAL_DELTA * t, largest * ROUNDING_FLOOR_ULPS * REAL_EPSILON);
     vec3 g = v3(scene_object_distance(s, index, v3(p.x + h, p.y, p.z)) -
                     scene_object_distance(s, index, v3(p.x - h, p.y, p.z)),
                 scene_object_distance(s, index, v3(p.x, p.y + h, p.z)) -

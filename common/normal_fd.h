@@ -7,6 +7,6 @@
 
 #include "stage.h"
 
-vec3 normal_by_differences(const scene *s, int index, vec3 p);
+vec3 normal_by_differences(const scene *s, int index, vec3 p, real t);
 
 #endif

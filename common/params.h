@@ -3,7 +3,10 @@
  * They are compile-time constants so that the march loop sees literals; the
  * speed/accuracy sweep of the benchmarks rebuilds a stage with other values,
  * e.g. make solution1 EXTRA_CFLAGS='-DHIT_EPS=0.002'. Distances are in world
- * units. */
+ * units. The hit threshold and the normals' step are relative to t, so they
+ * scale with a scene; MAX_DISTANCE and FOG_SIGMA are world-unit constants, so a
+ * scene scaled by s renders the same picture only with MAX_DISTANCE * s and
+ * FOG_SIGMA / s^3 (the stress suite's scale family builds them so). */
 #ifndef PARAMS_H
 #define PARAMS_H
 
@@ -24,16 +27,19 @@
 #define MAX_STEPS 1024      /* step cap of one march; the published renderer had none */
 #endif
 #ifndef NORMAL_DELTA
-#define NORMAL_DELTA 1e-4f  /* central-difference step of numerical normals */
+#define NORMAL_DELTA 3e-5f  /* central-difference step of numerical normals, relative:
+                             * h = NORMAL_DELTA * t (common/normal_fd.c says why) */
 #endif
 #ifndef SHADOW_K
 #define SHADOW_K 3.0f       /* soft-shadow sharpness: larger is harder */
+#endif
+#ifndef FOG_SIGMA
+#define FOG_SIGMA 4e-6f     /* fog: colour *= exp(-FOG_SIGMA * t^3), per world unit cubed */
 #endif
 
 #define K_DIFFUSE 1.0f
 #define K_AMBIENT 0.0075f
 #define K_SPECULAR_PER_REFLECTION 0.4f /* ks = 0.4 * reflection */
-#define FOG_SIGMA 4e-6f                /* fog: colour *= exp(-sigma * t^3) */
 #define EXPOSURE 1250.0f               /* image value = EXPOSURE * radiance */
 #define GAMMA 0.45f                    /* 8-bit value = (EXPOSURE * radiance)^GAMMA */
 

@@ -27,7 +27,9 @@ real scene_distance(const scene *s, vec3 p, int *nearest);
 /* The exact signed distance from p to object `index` alone. */
 real scene_object_distance(const scene *s, int index, vec3 p);
 
-/* The unit outward normal of object `index` at a point p near its surface. */
-vec3 scene_normal(const scene *s, int index, vec3 p);
+/* The unit outward normal of object `index` at a point p near its surface,
+ * reached at distance t along a ray: t is the scale of p, as in the hit
+ * threshold HIT_EPS * t, and sets the step of a numerical estimate (stage 1). */
+vec3 scene_normal(const scene *s, int index, vec3 p, real t);
 
 #endif

@@ -4,11 +4,9 @@
 #include "shade.h"
 
 /* Stage 1 estimates normals numerically (common/normal_fd.c). */
-// TODO(lab2): with the kind known, normals can be analytic (the gradient of each sd_*)
-// TODO(lab2): instead of six distance calls.
-vec3 scene_normal(const scene *s, int index, vec3 p)
+vec3 scene_normal(const scene *s, int index, vec3 p, real t)
 {
-    return normal_by_differences(s, index, p);
+    return normal_by_differences(s, index, p, t);
 }
 
 vec3 shade(const scene *s, ray r, hit h, vec3 n)
@@ -51,3 +49,5 @@ vec3 shade(const scene *s, ray r, hit h, vec3 n)
     FLOPS(MUL, 3);
     return v3_scale(lo, fog);
 }
+// TODO(lab2): with the kind known, normals can be analytic (the gradient of each sd_*)
+// TODO(lab2): instead of six distance calls.

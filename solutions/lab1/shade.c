@@ -4,9 +4,9 @@
 #include "shade.h"
 
 /* Stage 1 estimates normals numerically (common/normal_fd.c). */
-vec3 scene_normal(const scene *s, int index, vec3 p)
+vec3 scene_normal(const scene *s, int index, vec3 p, real t)
 {
-    return normal_by_differences(s, index, p);
+    return normal_by_differences(s, index, p, t);
 }
 
 vec3 shade(const scene *s, ray r, hit h, vec3 n)
