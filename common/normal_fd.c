@@ -11,21 +11,27 @@
  *   REAL_EPSILON * L: stage 1's 4x4 transform rounds products of size L and
  *   then cancels the object's position), and the difference divides that
  *   error by 2h.
+ *
  * Both scale with the scene, so h follows the scale of the point, the hit
  * distance t, as the hit threshold HIT_EPS * t does: h = NORMAL_DELTA * t is
- * the same fraction of a pixel at every scale (3e-5 t: 0.06 of a pixel at 1080
- * rows and fov 30, a 33rd of the hit threshold). Measured against analytic
- * normals in double precision at t ~ 15 (bench/README.md, "Scale and
- * offset"), 2e-5 to 3e-5 is the optimum in float: 1e-4 blurs the edges of
- * boxes and octahedra, 1e-5 shows rounding noise on tori.
+ * the same fraction of a pixel at every scale, and a scene scaled by any
+ * factor gets the same normals.
+ * - Float: NORMAL_DELTA = 3e-5 (0.06 of a pixel at 1080 rows and fov 30, a
+ *   33rd of the hit threshold). Near the origin (L ~ t) each component's
+ *   rounding error is then a few 1e-7 / 6e-5, under 1%. Measured against
+ *   analytic normals in double precision at t ~ 15 (bench/README.md, "Scale
+ *   and offset"), 2e-5 to 3e-5 is the optimum: 1e-4 blurs the edges of boxes
+ *   and octahedra, 1e-5 shows rounding noise on tori.
+ * - Double: rounding is 2^29 times smaller, so the step can be 1e-6 t: a
+ *   thousandth of float's truncation, and a rounding error near 1e-10.
  *
- * Far from the origin (L much larger than t) rounding wins: h never goes
- * below 32 units in the last place of L, which keeps p +- h distinct from p
- * and the rounding error of each component to a few percent. In float
- * this floor takes over beyond L = 8 t (at 1e4 from the origin it is 0.04,
- * where a float's spacing is 1e-3), and there the normal is only as good as
- * the distances allow (24 to 64 units measured, 32 the best at 1e3 from the
- * origin); in double precision it takes over beyond L = 4e9 t. */
+ * Far from the origin (L much larger than t) rounding wins, so h never goes
+ * below 32 units in the last place of L: p +- h stays distinct from p and each
+ * component's rounding error stays at a few percent. In float this floor takes
+ * over beyond L = 8 t (1e4 from the origin it is 0.04, where a float's spacing
+ * is 1e-3), and there the normal is only as good as the distances allow: of
+ * 16 to 64 units measured 1e3 and 1e4 from the origin, 32 had the smallest
+ * worst case. In double it takes over beyond L = 1e8 t. */
 #include "normal_fd.h"
 #include "params.h"
 

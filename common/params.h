@@ -26,9 +26,14 @@
 #ifndef MAX_STEPS
 #define MAX_STEPS 1024      /* step cap of one march; the published renderer had none */
 #endif
+/* The central-difference step of numerical normals, relative: h = NORMAL_DELTA * t.
+ * Rounding sets how small it may be, so each precision has its own (normal_fd.c). */
 #ifndef NORMAL_DELTA
-#define NORMAL_DELTA 3e-5f  /* central-difference step of numerical normals, relative:
-                             * h = NORMAL_DELTA * t (common/normal_fd.c says why) */
+#ifdef REAL_DOUBLE
+#define NORMAL_DELTA 1e-6
+#else
+#define NORMAL_DELTA 3e-5f
+#endif
 #endif
 #ifndef SHADOW_K
 #define SHADOW_K 3.0f       /* soft-shadow sharpness: larger is harder */
