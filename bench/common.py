@@ -17,7 +17,7 @@ import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
@@ -191,11 +191,13 @@ def stage_build_root(name: str = "stages") -> Path:
 
 
 def reference_build(kind: str = "model", root: Path | None = None) -> Build:
-    """The high-accuracy reference builds of stage 1 (double precision, generous step cap).
+    """The high-accuracy reference builds (double precision, generous step cap).
 
-    model: the rendering model's own HIT_EPS, without float rounding or the step cap; what
-        a stage's picture should be. converged: HIT_EPS 1e-6 and NORMAL_DELTA 1e-6 as well,
-        the limit the hit threshold tends to; the error study measures against it.
+    model: stage 1 with the rendering model's own HIT_EPS, without float rounding or the
+        step cap; what a stage's picture should be. converged: HIT_EPS 1e-6 and
+        NORMAL_DELTA 1e-6 as well, the limit the hit threshold tends to; the error study
+        measures against it. analytic: stage 2 like model, so with analytic normals
+        instead of central differences; the stress suite measures against it.
     """
     base = root or BENCH_BUILD / "ref"
     if kind == "model":
@@ -203,7 +205,17 @@ def reference_build(kind: str = "model", root: Path | None = None) -> Build:
     if kind == "converged":
         return Build(1, base / "converged", precision="double",
                      extra_cflags="-DHIT_EPS=1e-6 -DMAX_STEPS=100000 -DNORMAL_DELTA=1e-6")
+    if kind == "analytic":
+        return Build(2, base / "analytic", extra_cflags="-DMAX_STEPS=100000",
+                     precision="double")
     raise ValueError(kind)
+
+
+def with_cflags(b: Build, extra: str, tag: str) -> Build:
+    """The same build with more compiler flags, in a build root of its own (root/tag)."""
+    if not extra:
+        return b
+    return replace(b, root=b.root / tag, extra_cflags=f"{b.extra_cflags} {extra}".strip())
 
 
 def nan_check_command(cc: str, opt: str, stage: int, exe: Path) -> list[str]:

@@ -10,9 +10,12 @@ module, and bench/tests/test_stress.py checks that they still are:
 
 from __future__ import annotations
 
+import copy
 import json
 import math
+import os
 import sys
+import threading
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -314,6 +317,12 @@ class Case:
     # a looser bound on the percentage of pixels over the rule, with its reason
     loose_pct: tuple[float, str] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    # A family member (FAMILIES): its scene is derived from `source` and written where the
+    # tests run, not committed; `units` scales the model's world-unit constants with it
+    # (model_cflags); `tight`: held to the tight tier of the reference, not the standard.
+    source: Path | None = None
+    units: float = 1.0
+    tight: bool = False
 
 
 FLOAT_AT_1E5 = ("at 1e5 a float's spacing is 0.0078, half the hit threshold at t = 15, so "
@@ -382,8 +391,8 @@ CASES: list[Case] = [
     Case("camera_inside_sphere_centre", "the camera at a sphere's centre: the gradient of "
          "the distance is 0 where every ray hits", lambda: s_inside("sphere_centre"),
          no_reference="the hit point is the sphere's centre, where the surface normal is "
-                      "undefined; the reference (stage 1) has no normal there to compare "
-                      "with, only finiteness and the other checks apply"),
+                      "undefined; the reference has no normal there to compare with, only "
+                      "finiteness and the other checks apply"),
     Case("image_1x1", "a 1x1 image: one ray, aspect 1", lambda: scene(one_of_each()),
          size=(1, 1)),
     Case("image_odd", "193x109: sizes that are no multiple of anything",
@@ -408,15 +417,8 @@ def numeric_normals(stage: int) -> bool:
             and not common.stage_uses_macro(stage, "NORMALS_NUMERIC"))
 
 # (case, check) -> (which stages, reason). Checks: "finite", "reference", "equivalent",
-# "ties".
-FAR_NORMALS = ("renderer bug: stage 1's numerical normals in float, 1e4 and more from the "
-               "origin: the difference step must span many float spacings (0.008 at 1e5), "
-               "so the normal is averaged over a quarter of a unit and shading shifts; the "
-               "analytic normals of stages 2-6 pass")
-KNOWN_BUGS = {
-    ("translated_1e4", "reference"): (numeric_normals, FAR_NORMALS),
-    ("translated_1e5", "reference"): (numeric_normals, FAR_NORMALS),
-}
+# "ties". None open: a renderer bug found goes here, with the stages it breaks.
+KNOWN_BUGS: dict[tuple[str, str], tuple[Callable[[int], bool], str]] = {}
 
 
 def known_bug(case_name: str, stage: int, check: str | None = None) -> str | None:
@@ -428,8 +430,246 @@ def known_bug(case_name: str, stage: int, check: str | None = None) -> str | Non
     return None
 
 
-def case_scene_path(case: Case) -> Path:
-    return STRESS_DIR / f"{case.extra.get('scene', case.name)}.json"
+# ----------------------------------------------------------------------------- families
+
+# Every committed scene and every paper scene, scaled about the origin and moved away from
+# it: each stage must render there the picture the double-precision reference renders
+# there. Their scenes are derived when the tests run, not committed.
+PAPER_SCENES = ROOT.parent / "shared" / "paper-scenes"
+SCALES = (1e-3, 1e-2, 1e2, 1e3)
+OFFSETS = (1e3, 1e4)
+AXES = "xyz"
+FAMILY_SIZE = (96, 54)
+# What `make test` runs of the families (all of them: `make stress`): every stage on the
+# smallest committed scene with every kind, at both ends of the scales and 1e4 along
+# each axis.
+FAST_BASE = "mixed_10"
+FAST_MEMBERS = ("scaled_1e-3", "scaled_1e3", "moved_x_1e4", "moved_y_1e4", "moved_z_1e4")
+
+
+def short(x: float) -> str:
+    """1e-3, 1e2, 1e4: a power of ten as the tables write it."""
+    return f"{x:.0e}".replace("e-0", "e-").replace("e+0", "e").replace("e+", "e")
+
+
+def _lights(sc: Scene) -> list[dict[str, Any]]:
+    lights = sc["pointlight"]
+    return lights if isinstance(lights, list) else [lights]
+
+
+def _map(v: dict[str, float], f: Callable[[int, float], float]) -> dict[str, float]:
+    return {k: f(i, v[k]) for i, k in enumerate("xyz")}
+
+
+def scaled(sc: Scene, s: float) -> Scene:
+    """The scene scaled by s about the origin: every position and size and each plane's
+    displacement; each light's emission by s^2, so that the radiance arriving at a point
+    (emission / 4 pi r^2) stays. Angles (rotations, the field of view) stay."""
+    out = copy.deepcopy(sc)
+    mul = lambda _i, x: x * s  # noqa: E731
+    out["camera"]["position"] = _map(out["camera"]["position"], mul)
+    for lt in _lights(out):
+        lt["position"] = _map(lt["position"], mul)
+        lt["emission"] = _map(lt["emission"], lambda _i, x: x * s * s)
+    for ob in out["objects"]:
+        ob["position"] = _map(ob["position"], mul)
+        params, kind = ob["params"], ob["kind"]
+        if kind == "cone":
+            ob["params"] = [x * s for x in params]
+        elif kind == "box":
+            params["extents"] = _map(params["extents"], mul)
+        else:
+            for key in {"plane": ("displacement",), "sphere": ("radius",),
+                        "torus": ("r1", "r2"), "octahedron": ("s",)}[kind]:
+                params[key] *= s
+    return out
+
+
+def moved(sc: Scene, offset: tuple[float, float, float]) -> Scene:
+    """The scene moved by `offset`: camera, lights and objects together; a plane
+    n.p = d becomes n.p = d + n.offset (n normalised, as the loader does)."""
+    out = copy.deepcopy(sc)
+    add = lambda i, x: x + offset[i]  # noqa: E731
+    out["camera"]["position"] = _map(out["camera"]["position"], add)
+    for lt in _lights(out):
+        lt["position"] = _map(lt["position"], add)
+    for ob in out["objects"]:
+        ob["position"] = _map(ob["position"], add)
+        if ob["kind"] == "plane":
+            n = ob["params"]["normal"]
+            length = math.sqrt(sum(n[k] ** 2 for k in "xyz"))
+            ob["params"]["displacement"] += sum(n[k] / length * offset[i]
+                                                for i, k in enumerate("xyz"))
+    return out
+
+
+def model_cflags(units: float) -> str:
+    """Build flags that scale the model's world-unit constants (common/params.h) with a
+    scene scaled by `units`: the distance at which a ray gives up (MAX_DISTANCE = 100) and
+    the fog's density (FOG_SIGMA, per unit cubed). Without them a scene scaled by 1e2 lies
+    beyond MAX_DISTANCE and renders black, and one scaled by 1e-3 loses its fog and sees
+    its plane to the horizon. The hit threshold and the normals' step are relative to t
+    already; the shadow ray's start, HIT_EPS world units off the hit point, is not scaled
+    (it is the hit threshold's macro too), so the model's own picture changes with scale
+    in the soft-shadow terminators, alike at every stage and in the reference."""
+    if units == 1:
+        return ""
+    from bench import common
+    d = common.params_defaults()
+    return (f"-DMAX_DISTANCE={d['MAX_DISTANCE'] * units:e}f "
+            f"-DFOG_SIGMA={d['FOG_SIGMA'] / units ** 3:e}f")
+
+
+def case_build(stage: int, units: float = 1.0, precision: str | None = None):
+    """The build a case is rendered by: the stage's own (under build/bench/test-stages,
+    apart from the benchmark's builds, so that a test never rebuilds a binary a benchmark
+    is timing), with the world-unit constants scaled by `units`."""
+    from bench import common
+    b = common.Build(stage, common.stage_build_root("test-stages"), precision=precision)
+    return common.with_cflags(b, model_cflags(units), f"units-{short(units)}")
+
+
+def reference_build(units: float = 1.0):
+    """The reference a case is measured against: stage 2 in double precision with analytic
+    normals and no step cap to speak of (bench.common.reference_build("analytic"))."""
+    from bench import common
+    return common.with_cflags(common.reference_build("analytic"), model_cflags(units),
+                              f"units-{short(units)}")
+
+
+def family_bases() -> list[tuple[str, Path]]:
+    """(name, file) of the scenes the families derive from: scenes/*.json, and the paper's
+    scenes as paper_NAME where ../shared/paper-scenes is here."""
+    bases = [(p.stem, p) for p in sorted((ROOT / "scenes").glob("*.json"))]
+    if PAPER_SCENES.is_dir():
+        bases += [(f"paper_{p.stem}", p) for p in sorted(PAPER_SCENES.glob("*.json"))]
+    return bases
+
+
+def _load(path: Path) -> Scene:
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
+def family_cases() -> list[Case]:
+    cases = []
+    for base, path in family_bases():
+        members: list[tuple[str, str, Callable[[], Scene], float, dict[str, Any]]] = [
+            (f"scaled_{short(s)}", f"scaled by {short(s)}",
+             lambda p=path, s=s: scaled(_load(p), s), s, {"family": "scaled", "by": s})
+            for s in SCALES]
+        for off in OFFSETS:
+            for i, axis in enumerate(AXES):
+                vector = tuple(off if j == i else 0.0 for j in range(3))
+                members.append((f"moved_{axis}_{short(off)}", f"moved by {short(off)} along "
+                                f"{axis}", lambda p=path, v=vector: moved(_load(p), v), 1.0,
+                                {"family": "moved", "by": off, "axis": axis}))
+        for tag, probes, make, units, extra in members:
+            fast = base == FAST_BASE and tag in FAST_MEMBERS
+            cases.append(Case(f"{base}.{tag}", f"{base} {probes}", make, size=FAMILY_SIZE,
+                              heavy=not fast, source=path, units=units, tight=True,
+                              extra={**extra, "base": base}))
+    return cases
+
+
+FAMILY_CASES = family_cases()
+
+
+# ----------------------------------------------------------------------------- limits
+
+def moved_by(amount: float) -> Callable[[Case], bool]:
+    """The family members moved by `amount` along an axis."""
+    return lambda case: case.extra.get("family") == "moved" and case.extra.get("by") == amount
+
+
+def named(name: str) -> Callable[[Case], bool]:
+    return lambda case: case.name == name
+
+
+def analytic_normals(stage: int) -> bool:
+    return not numeric_normals(stage)
+
+
+FAR_NORMALS_1E3 = (
+    "stage 1's numerical normals in float 1e3 from the origin: each distance there is off "
+    "by about a float's spacing, 6e-5 (its 4x4 transform rounds products of size 1e3, then "
+    "cancels the object's position), so the difference step is its rounding floor, 32 "
+    "spacings (3.8e-3, not 3e-5 t), and the normal carries a rounding error of a few "
+    "percent: within the standard tier, not the tight one")
+FAR_NORMALS_1E4 = (
+    "stage 1's numerical normals in float 1e4 and more from the origin: a float's spacing "
+    "is 1e-3 there (7.8e-3 at 1e5), each distance is off by about that much, and no step "
+    "makes central differences of such distances a good normal: 32 spacings (0.04), the "
+    "smallest worst case of 16 to 64 measured, still leave a few percent of rounding error "
+    "(smaller steps are noisier, larger ones blur edges); the analytic normals of the later "
+    "stages do not have it")
+FAR_SHADOWS_1E4 = (
+    "float 1e4 from the origin: the hit point and every distance along the shadow ray "
+    "carry about a float's spacing there, 1e-3, as much as the shadow ray's start (HIT_EPS "
+    "= 1e-3 world units) and a fifteenth of the hit threshold at t = 15; the soft shadow's "
+    "k d / t near its start amplifies it, and soft-shadow terminators and penumbrae move")
+
+@dataclass(frozen=True)
+class Limit:
+    """Where a stage in float cannot hold a case's tier against the double-precision
+    reference: the most pixels over the rule it may have there (percent), and why."""
+
+    cases: str  # which cases, in words
+    matches: Callable[[Case], bool]
+    stages: str  # which stages, in words
+    applies: Callable[[int], bool]
+    pct: float
+    reason: str
+
+
+# Each bound is about 1.5 times the worst measured at the case's size (bench/README.md,
+# "Scale and offset"), so that a stage that loses more than float must still fails.
+NUMERIC, ANALYTIC = "stage 1 (numerical normals)", "the stages with analytic normals"
+PRECISION_LIMITS = [
+    Limit("the families moved by 1e3", moved_by(1e3), NUMERIC, numeric_normals, 1.0,
+          FAR_NORMALS_1E3),
+    Limit("the families moved by 1e4", moved_by(1e4), NUMERIC, numeric_normals, 10.0,
+          FAR_NORMALS_1E4),
+    Limit("the families moved by 1e4", moved_by(1e4), ANALYTIC, analytic_normals, 3.0,
+          FAR_SHADOWS_1E4),
+    Limit("`translated_1e4`", named("translated_1e4"), NUMERIC, numeric_normals, 2.0,
+          FAR_NORMALS_1E4),
+    Limit("`translated_1e5`", named("translated_1e5"), NUMERIC, numeric_normals, 12.0,
+          FAR_NORMALS_1E4),
+]
+
+
+def tier_pct(name: str) -> float:
+    """A picture tier's bound in percent of pixels, from grader/tolerances.toml."""
+    import tomllib
+    rules = tomllib.loads((ROOT / "grader" / "tolerances.toml").read_text(encoding="utf-8"))
+    return 100 * float(rules["picture"][name]["max_bad_fraction"])
+
+
+def reference_limit(case: Case, stage: int) -> tuple[float, str | None]:
+    """The most pixels over the rule (percent) that `stage` may have against the reference
+    in `case`, and the reason where it is not the case's tier."""
+    for limit in PRECISION_LIMITS:
+        if limit.matches(case) and limit.applies(stage):
+            return limit.pct, limit.reason
+    if case.loose_pct:
+        return case.loose_pct
+    return tier_pct("tight" if case.tight else "standard"), None
+
+
+def case_scene_path(case: Case, folder: Path | None = None) -> Path:
+    """The scene file of a case: its committed file, or for a family member the derived
+    scene, written into `folder` the first time it is asked for."""
+    if case.source is None:
+        return STRESS_DIR / f"{case.extra.get('scene', case.name)}.json"
+    if folder is None:
+        raise ValueError(f"{case.name} is derived from {case.source}: give a folder")
+    path = folder / f"{case.name}.json"
+    if not path.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+        tmp.write_text(scene_text(case.make()), encoding="ascii")
+        tmp.replace(path)
+    return path
 
 
 def scene_text(sc: Scene) -> str:
@@ -458,11 +698,13 @@ def readme_text() -> str:
         "stage that exists and checks that it finishes within `pixels * MAX_STEPS` primary",
         "steps and a wall-clock limit, has no NaN or Inf (the PFM and the JSON's `nonfinite`),",
         "renders the same bytes twice, and stays within the image tolerance (at most 1% of",
-        "pixels with |dR|+|dG|+|dB| > 5) of the high-accuracy reference: stage 1 in double",
-        "precision with the default `HIT_EPS` and `MAX_STEPS=100000`. Where it cannot, the",
-        "table says why. Heavy cases run only under `make stress`, which also builds the",
-        "compiler matrix. The files are written by `python -m bench.stress_cases`; a test",
-        "checks that they still match it.",
+        "pixels with |dR|+|dG|+|dB| > 5) of the high-accuracy reference: stage 2 in double",
+        "precision (analytic normals) with the default `HIT_EPS` and `MAX_STEPS=100000`.",
+        "Where it cannot, the table says why. Heavy cases run only under `make stress`, which",
+        "also builds the compiler matrix. The files are written by",
+        "`python -m bench.stress_cases`; a test checks that they still match it. Besides",
+        "these cases, the scale and offset families (below) derive their scenes from every",
+        "committed and paper scene when the tests run.",
         "",
         "| case | image | hazard | against the reference |",
         "| --- | --- | --- | --- |",
@@ -474,6 +716,9 @@ def readme_text() -> str:
             check = f"at most {c.loose_pct[0]:g}% over (below)"
         else:
             check = "within tolerance"
+        for limit in PRECISION_LIMITS:
+            if limit.matches(c):
+                check += f"; {limit.stages.split(' (')[0]} at most {limit.pct:g}% (below)"
         if c.heavy:
             check += ", heavy"
         lines.append(f"| `{c.name}` | {c.size[0]}x{c.size[1]} | {hazard(c.name)} | {check} |")
@@ -514,15 +759,54 @@ def readme_text() -> str:
         if c.no_reference or c.loose_pct:
             why = c.no_reference or c.loose_pct[1]
             lines += textwrap.wrap(f"- `{c.name}`: {why}.", 96, subsequent_indent="  ")
+    tight, standard = tier_pct("tight"), tier_pct("standard")
+    w, h = FAMILY_SIZE
+    wrap = lambda text: textwrap.wrap(text, 92)  # noqa: E731
+    item = lambda text: textwrap.wrap(text, 92, subsequent_indent="  ")  # noqa: E731
+    lines += ["", "## Scale and offset families", ""]
+    lines += wrap("Every scene in `scenes/*.json`, and the paper's scenes as `paper_NAME` "
+                  "where `../shared/paper-scenes` is present, gives a family of cases named "
+                  "`BASE.MEMBER`:")
+    lines += [""]
+    lines += item(f"- `scaled_S`, S in {', '.join(short(x) for x in SCALES)}: every position "
+                  "and size and each plane's displacement times S, each light's emission "
+                  "times S^2 (so the radiance arriving stays), rendered by builds whose "
+                  "world-unit constants are scaled too (`MAX_DISTANCE * S`, `FOG_SIGMA / "
+                  "S^3`: `model_cflags`), the reference's alike;")
+    lines += item(f"- `moved_A_D`, A in {', '.join(AXES)}, D in "
+                  f"{', '.join(short(x) for x in OFFSETS)}: camera, lights and objects moved "
+                  "by D along A, each plane's displacement by its normal's share of it.")
+    lines += [""]
+    lines += wrap(f"Each is rendered at {w}x{h} by every stage and held to the tight tier "
+                  f"({tight:g}% of the pixels over the rule; the standard tier is "
+                  f"{standard:g}%) of the reference at the same scale and offset, except "
+                  "where float is not enough (below). The model is not scale-invariant on "
+                  "its own: the shadow ray starts `HIT_EPS` world units off the hit point, so "
+                  "the soft-shadow terminators of a scaled scene differ from the original's; "
+                  "every stage and the reference share that. `make test` runs the members "
+                  f"{', '.join(f'`{m}`' for m in FAST_MEMBERS)} of `{FAST_BASE}` (every "
+                  "stage), `make stress` all of them; `python -m bench.scale_table` renders "
+                  "them all into the table of `bench/README.md`.")
+    lines += ["", "## Where float is not enough", ""]
+    lines += wrap("Bounds on the pixels over the rule where a stage in float cannot hold "
+                  "the tier, each about 1.5 times the worst measured, so that a stage that "
+                  "loses more still fails:")
+    lines += [""]
+    by_reason: dict[str, list[str]] = {}
+    for limit in PRECISION_LIMITS:
+        by_reason.setdefault(limit.reason, []).append(
+            f"{limit.cases}, {limit.stages}: at most {limit.pct:g}%")
+    for reason, bounds in by_reason.items():
+        lines += item(f"- {reason[0].upper()}{reason[1:]}. Bounds: {'; '.join(bounds)}.")
     lines += ["", "## Known renderer bugs", "",
               "A check that one of these breaks is reported as an expected failure (xfail) "
               "until", "the renderer is fixed; then it passes.", ""]
     if not KNOWN_BUGS:
         lines += ["None open."]
-    by_reason: dict[str, list[str]] = {}
+    bugs: dict[str, list[str]] = {}
     for (name, what), (_, reason) in KNOWN_BUGS.items():
-        by_reason.setdefault(reason, []).append(f"`{name}` ({what})")
-    for reason, where in by_reason.items():
+        bugs.setdefault(reason, []).append(f"`{name}` ({what})")
+    for reason, where in bugs.items():
         text = reason[len("renderer bug: "):]
         lines += textwrap.wrap(f"- {text[0].upper()}{text[1:]}. Cases: {', '.join(where)}.", 96,
                                subsequent_indent="  ")

@@ -3,9 +3,12 @@
 Every case is rendered by every stage that exists. Each render must finish (a wall-clock
 limit, and at most pixels * MAX_STEPS primary steps), hold no NaN or Inf (the PFM and the
 JSON's `nonfinite`), give the same bytes twice, and stay within the image tolerance of the
-high-accuracy reference (stage 1, double precision, MAX_STEPS=100000), unless the case says
-why it cannot. Known renderer bugs are listed in KNOWN_BUGS: the check they break is
-reported as an expected failure, with the bug, until the renderer is fixed.
+high-accuracy reference (stage 2, double precision, analytic normals, MAX_STEPS=100000),
+unless the case says why it cannot. The scale and offset families (every committed and
+paper scene scaled by 1e-3 ... 1e3 and moved by 1e3 and 1e4 along each axis) are held to
+the tight tier, except where float is known not to be enough (PRECISION_LIMITS, each with
+its reason and a bound). Known renderer bugs are listed in KNOWN_BUGS: the check they
+break is reported as an expected failure, with the bug, until the renderer is fixed.
 """
 
 from __future__ import annotations
@@ -44,18 +47,17 @@ def check(ok: bool, message: str, case: sc.Case, stage: int, what: str) -> None:
 
 @pytest.fixture(scope="session")
 def binaries():
-    """Each stage's default build (under build/bench/test-stages, apart from the benchmark's
-    builds, so that a test run never rebuilds a binary a benchmark is timing)."""
-    cache: dict[int, Path] = {}
+    """Each stage's build for a case (sc.case_build): its default, or with the model's
+    world-unit constants scaled for a scaled family member."""
+    cache: dict[tuple[int, float], Path] = {}
 
-    def get(stage: int) -> Path:
-        if stage not in cache:
+    def get(stage: int, units: float = 1.0) -> Path:
+        if (stage, units) not in cache:
             try:
-                cache[stage] = common.build(common.Build(stage,
-                                                         common.stage_build_root("test-stages")))
+                cache[(stage, units)] = common.build(sc.case_build(stage, units))
             except common.BuildError as error:
                 pytest.skip(str(error))
-        return cache[stage]
+        return cache[(stage, units)]
     return get
 
 
@@ -64,32 +66,38 @@ def workdir(tmp_path_factory) -> Path:
     return tmp_path_factory.mktemp("stress")
 
 
+def scene_of(case: sc.Case, workdir: Path) -> Path:
+    """The case's scene file: committed, or derived into the session's folder."""
+    return sc.case_scene_path(case, workdir / "scenes")
+
+
 @pytest.fixture(scope="session")
 def reference(workdir):
     """The high-accuracy reference's PFM of a case (rendered once per session)."""
-    binary = common.build(common.reference_build("model"))
+    binaries: dict[float, Path] = {}
     cache: dict[str, Path] = {}
 
     def get(case: sc.Case) -> Path:
+        if case.units not in binaries:
+            binaries[case.units] = common.build(sc.reference_build(case.units))
         if case.name not in cache:
             out = workdir / "ref" / f"{case.name}.pfm"
-            common.render(binary, sc.case_scene_path(case), *case.size, out=out,
-                          timeout=HEAVY_TIMEOUT)
+            common.render(binaries[case.units], scene_of(case, workdir), *case.size,
+                          out=out, timeout=HEAVY_TIMEOUT)
             cache[case.name] = out
         return cache[case.name]
     return get
 
 
-def render_case(binary: Path, case: sc.Case, out: Path, scene: Path | None = None,
+def render_case(binary: Path, case: sc.Case, out: Path, scene: Path,
                 aov: str | None = None) -> dict:
     timeout = HEAVY_TIMEOUT if case.heavy else TIMEOUT
-    return common.render(binary, scene or sc.case_scene_path(case), *case.size, out=out,
-                         aov=aov, timeout=timeout)
+    return common.render(binary, scene, *case.size, out=out, aov=aov, timeout=timeout)
 
 
 def case_params():
     out = []
-    for case in sc.CASES:
+    for case in sc.CASES + sc.FAMILY_CASES:
         marks = [pytest.mark.heavy] if case.heavy else []
         for stage in STAGES:
             out.append(pytest.param(case, stage, id=f"{case.name}-stage{stage}", marks=marks))
@@ -117,11 +125,12 @@ def test_committed_files_match_the_generator():
 
 @pytest.mark.parametrize("case,stage", case_params())
 def test_case(case: sc.Case, stage: int, binaries, reference, workdir):
-    binary = binaries(stage)
+    binary = binaries(stage, case.units)
     folder = workdir / f"s{stage}"
+    scene = scene_of(case, workdir)
     w, h = case.size
-    first = render_case(binary, case, folder / f"{case.name}.pfm")
-    second = render_case(binary, case, folder / f"{case.name}.again.pfm")
+    first = render_case(binary, case, folder / f"{case.name}.pfm", scene)
+    second = render_case(binary, case, folder / f"{case.name}.again.pfm", scene)
 
     # finishes within bounded steps (the wall-clock limit is render()'s timeout)
     assert first["primary_steps"] <= w * h * MAX_STEPS, (
@@ -143,16 +152,16 @@ def test_case(case: sc.Case, stage: int, binaries, reference, workdir):
     if case.no_reference is None:
         ref = imageio.read_pfm(reference(case))
         result = rule(ref, img)
-        limit = case.loose_pct[0] if case.loose_pct else 100 * compare.MAX_BAD_FRACTION
+        limit, why = sc.reference_limit(case, stage)
         pct = 100 * result["bad_fraction"]
         check(pct <= limit, f"{pct:.3f}% of pixels over tolerance against the reference "
-              f"(allowed {limit:g}%); first at {result['first_bad']}", case, stage,
-              "reference")
+              f"(allowed {limit:g}%{'; ' + why if why else ''}); first at "
+              f"{result['first_bad']}", case, stage, "reference")
 
     twin = case.extra.get("equivalent_to")
     if twin:
         other = next(c for c in sc.CASES if c.name == twin)
-        render_case(binary, other, folder / f"{twin}.twin.pfm")
+        render_case(binary, other, folder / f"{twin}.twin.pfm", scene_of(other, workdir))
         result = rule(imageio.read_pfm(folder / f"{twin}.twin.pfm"), img)
         check(result["passed"],
               f"differs from its twin {twin}: {result['reason']}", case, stage, "equivalent")
@@ -175,8 +184,8 @@ def test_ties_do_not_depend_on_object_order(case: sc.Case, stage: int, binaries,
     n = len(scene["objects"])
     outs = {}
     for tag, path in (("fwd", sc.case_scene_path(case)), ("rev", rev_path)):
-        render_case(binary, case, folder / f"{case.name}.{tag}.ppm", scene=path)
-        render_case(binary, case, folder / f"{case.name}.{tag}.id.pfm", scene=path, aov="id")
+        render_case(binary, case, folder / f"{case.name}.{tag}.ppm", path)
+        render_case(binary, case, folder / f"{case.name}.{tag}.id.pfm", path, aov="id")
         outs[tag] = (imageio.read_ppm(folder / f"{case.name}.{tag}.ppm"),
                      imageio.read_pfm(folder / f"{case.name}.{tag}.id.pfm")[:, :, 0])
     result = rule(outs["fwd"][0], outs["rev"][0])
