@@ -274,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError, MissingReference) as error:
         if getattr(args, "verbose", False):
             raise
-        console.print(f"[red]error:[/] {error}", highlight=False, markup=False)
+        console.print(f"error: {error}", highlight=False, markup=False, soft_wrap=True)
         return 2
 
 

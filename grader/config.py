@@ -86,6 +86,7 @@ class Rules:
     public: tuple[str, ...]
     timing_scenes: tuple[str, ...]
     labs: dict[int, LabRules] = field(default_factory=dict)
+    tiers: dict[str, Tier] = field(default_factory=dict)  # [picture.NAME], by name
 
     def lab(self, number: int) -> LabRules:
         if number not in self.labs:
@@ -139,7 +140,8 @@ def load_rules(path: Path = TOLERANCES) -> Rules:
                           int(limits["file_mib"]), int(limits["processes"])),
             size=_pair(scenes["size"], "scenes.size"),
             count_size=_pair(scenes["count_size"], "scenes.count_size"),
-            public=tuple(scenes["public"]), timing_scenes=tuple(scenes["timing"]), labs=labs)
+            public=tuple(scenes["public"]), timing_scenes=tuple(scenes["timing"]), labs=labs,
+            tiers=tiers)
     except KeyError as error:
         raise ValueError(f"{path}: missing {error}") from None
 

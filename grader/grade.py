@@ -177,7 +177,10 @@ class Session:
             raise ValueError("no scenes to grade on")
         for scene in self.scenes if pictures else []:
             self.log(f"reference picture of {scene.label}")
-            self.reference(scene)
+            picture, _ = self.reference(scene)
+            if baseline is not None:  # the baseline's picture must itself be right
+                refs.check_baseline(self.layout, self.cache, scene, picture,
+                                    self.rules.tiers["tight"])
             if len(self.lab_rules.tiers) > 1:
                 self.starter_picture(scene)
         self._prepare_work()

@@ -2,7 +2,8 @@
 
 `package` writes build/gradescope/labN.zip holding setup.sh (Debian packages, a virtual
 environment, the reference pictures), run_autograder, and repo/: the harness, the scenes, the
-grader, the lab's starter and the solutions it needs (baseline, stage N). Gradescope unpacks
+grader, the lab's starter and the solutions it needs (baseline, stage N, stage 2 for the
+double-precision check of the baseline). Gradescope unpacks
 it into /autograder/source. `autograde` grades /autograder/submission with public and hidden
 scenes and writes /autograder/results/results.json in Gradescope's format: a test per
 public scene, one per hidden scene (shown after the due date), the unit tests, speed and
@@ -21,7 +22,7 @@ from typing import Any
 
 from rich.console import Console
 
-from grader import extract, sandbox
+from grader import extract, refs, sandbox
 from grader import report as reports
 from grader.batch import hidden_paths
 from grader.config import PACKAGE, Layout, Rules, common_names
@@ -70,7 +71,9 @@ def _copy_repo(layout: Layout, lab: int, dest: Path, public: list[str]) -> None:
     if starter is None:
         raise FileNotFoundError(f"lab {lab} has no starter")
     shutil.copytree(starter, dest / "labs" / f"lab{lab}")
-    for folder in {layout.baseline_dir(), layout.solution_dir(lab)}:
+    # the baseline, the lab's solution, and the double-precision reference's stage
+    for folder in {layout.baseline_dir(), layout.solution_dir(lab),
+                   layout.solution_dir(refs.DOUBLE_STAGE)}:
         if folder is not None:
             shutil.copytree(folder, dest / "solutions" / folder.name)
     copy_paper_scenes(layout, public, dest)

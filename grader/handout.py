@@ -90,6 +90,9 @@ def stage(layout: Layout, rules: Rules, lab: int, dest: Path,
         raise FileNotFoundError("solutions/lab1 is needed to render the references")
     baseline = build.trusted(layout, layout.cache, "solutions/lab1", "solution1",
                              baseline_dir)
+    for scene in chosen:  # shipped references must be right as well
+        picture = refs.cached_picture(layout.cache, baseline.key, baseline.render, scene)
+        refs.check_baseline(layout, layout.cache, scene, picture, rules.tiers["tight"])
     refs.write_shipped(dest / "grader" / "refs", chosen, baseline.key, baseline.render)
     return dest
 

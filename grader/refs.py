@@ -6,6 +6,10 @@ build/grade/cache/pictures/<build>/; a handout ships them instead (grader/refs/,
 manifest keyed by scene hash and size); the paper's published 480x270 pictures are the last
 resort for a paper scene at that size. The starter's own pictures (the tight tier) are always
 rendered here, by the trusted starter build.
+
+The baseline's picture must itself be right: check_baseline compares it with the
+double-precision reference (stage 2 in double, analytic normals, as the stress suite's) and
+refuses a scene where float is not enough for the baseline (one far from the origin, say).
 """
 
 from __future__ import annotations
@@ -13,18 +17,30 @@ from __future__ import annotations
 import json
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from grader import imageio
-from grader.config import Layout
+from grader import build, files, imageio
+from grader.compare import compare
+from grader.config import Layout, Tier
 from grader.scenes import Scene
 
 MANIFEST = "manifest.json"
 
 
+# The double-precision reference: stage 2 (analytic normals) with PRECISION=double and a
+# step cap of 100000, as bench/stress_cases.reference_build.
+DOUBLE_STAGE = 2
+DOUBLE_FLAGS = "-DMAX_STEPS=100000"
+
+
 class MissingReference(Exception):
     """No reference picture can be had for a scene at a size."""
+
+
+class BadBaseline(ValueError):
+    """A scene whose baseline picture is not the double-precision one: not gradable."""
 
 
 def render_trusted(render: Path, scene: Scene, out: Path, timeout: float = 600) -> None:
@@ -88,3 +104,48 @@ def write_shipped(dest: Path, scenes: list[Scene], key: str, render: Path) -> No
         images[scene.key] = {"file": name, "scene": scene.name, "size": scene.size}
     (dest / MANIFEST).write_text(json.dumps({"renderer": f"solution1 {key}",
                                              "images": images}, indent=2) + "\n")
+
+
+def double_reference(layout: Layout, cache: Path) -> tuple[str, Path] | None:
+    """(key, render) of the double-precision reference, built once into the cache (keyed by
+    a hash of its sources); None where solutions/lab2 is not here."""
+    source = layout.solution_dir(DOUBLE_STAGE)
+    if source is None:
+        return None
+    inputs = [layout.root / "Makefile", *sorted((layout.root / "common").iterdir()),
+              *sorted(source.glob("*.[ch]"))]
+    key = "double-" + files.digest_files(inputs, f"{DOUBLE_FLAGS}|{build.compiler_version()}"
+                                         )[:24]
+    folder = cache / "builds" / key
+    render = folder / f"solution{DOUBLE_STAGE}-double" / "render"
+    if not render.is_file():
+        run = subprocess.run(["make", "--no-print-directory", "-C", str(layout.root),
+                              f"solution{DOUBLE_STAGE}", "PRECISION=double",
+                              f"EXTRA_CFLAGS={DOUBLE_FLAGS}", f"BUILD={folder}",
+                              f"CC={build.compiler()}"], capture_output=True, text=True,
+                             check=False)
+        if run.returncode != 0 or not render.is_file():
+            raise RuntimeError(f"building the double-precision reference failed:\n"
+                               f"{run.stdout[-2000:]}{run.stderr[-4000:]}")
+    return key, render
+
+
+def check_baseline(layout: Layout, cache: Path, scene: Scene, baseline: np.ndarray,
+                   tier: Tier) -> dict[str, Any] | None:
+    """Refuse a scene (BadBaseline, one line naming the file and the fraction of bad pixels)
+    whose baseline picture is not within `tier` of the double-precision reference's; the
+    comparison, or None where there is no reference to check against (no solutions/lab2)."""
+    double = double_reference(layout, cache)
+    if double is None:
+        return None
+    result = compare(cached_picture(cache, *double, scene), baseline, tier.threshold,
+                     tier.max_bad_fraction, with_flip=False)
+    if not result["passed"]:
+        bad = result["bad_fraction"]
+        raise BadBaseline(
+            f"{scene.path}: refused: at {scene.size} the baseline (solution 1) differs from "
+            f"the double-precision reference (stage {DOUBLE_STAGE}, analytic normals) on "
+            + (f"{100 * bad:.2f}% of the pixels (the {tier.name} tier allows "
+               f"{100 * tier.max_bad_fraction:g}%)" if bad is not None else result["reason"])
+            + ": float is not enough for the baseline here (a scene far from the origin?)")
+    return result

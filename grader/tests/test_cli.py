@@ -117,3 +117,39 @@ def test_untouched_starter_fails_its_lab_tests_and_is_slow(
     assert rep["points"]["correctness"] == rep["max_points"]["correctness"]
     assert rep["points"]["speed"] == rep["points"]["work"] == 0.0
     assert "lab test failed: " in text
+
+
+def test_grade_refuses_a_scene_whose_baseline_float_cannot_hold(
+        fake_lab: fakes.FakeLab, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """mixed_10 moved 1e4 from the origin: in float the baseline's normals lose bits there
+    (bench/README.md, "Scale and offset"), so its picture leaves the tight tier of the
+    double-precision reference, and preparing the lab stops with one line that names the
+    scene file and the fraction of bad pixels. The same scene at the origin is graded."""
+    from bench import stress_cases
+
+    # a view of the fake checkout with two more scenes; the trusted builds are shared
+    root = tmp_path / "root"
+    root.mkdir()
+    for name in ("Makefile", "common", "mk", "tests", "solutions", "labs"):
+        if (fake_lab.root / name).exists():
+            (root / name).symlink_to(fake_lab.root / name)
+    (fake_lab.root / "build").mkdir(exist_ok=True)
+    (root / "build").symlink_to(fake_lab.root / "build")
+    (root / "scenes").mkdir()
+    near = json.loads((fake_lab.root / "scenes" / "mixed_10.json").read_text())
+    far = root / "scenes" / "far_1e4.json"
+    far.write_text(stress_cases.scene_text(stress_cases.moved(near, (1e4, 0.0, 1e4))))
+    (root / "scenes" / "near.json").write_text(stress_cases.scene_text(near))
+    options = ["--root", str(root), "--lab", str(fake_lab.lab), "--no-hidden", "--size",
+               "160x90", "--count-size", "64x36", "--timing-scenes", "near"]
+    code = main(["grade", "--scenes", "near,far_1e4", "--no-unit-tests", *options])
+    lines = [line for line in capsys.readouterr().out.splitlines() if "refused" in line]
+    assert code == 2
+    assert len(lines) == 1, lines
+    assert str(far) in lines[0] and "double-precision reference" in lines[0]
+    pct = float(lines[0].split("% of the pixels")[0].rsplit(" ", 1)[1])
+    assert pct > 0.25, lines[0]
+    # the preparation alone (what `grade` does first, and Gradescope's setup) at the origin
+    code = main(["refs", "--scenes", "near", *options])
+    text = capsys.readouterr().out
+    assert code == 0 and "refused" not in text and "reference pictures ready" in text
