@@ -145,7 +145,15 @@ class Build:
         return args
 
 
-_build_lock = threading.Lock()
+_locks_lock = threading.Lock()
+_build_locks: dict[Path, threading.Lock] = {}
+
+
+def _build_lock(b: Build) -> threading.Lock:
+    """One lock per build folder: builds into different folders may run at once (each make
+    writes only under its own BUILD root), two of the same folder never do."""
+    with _locks_lock:
+        return _build_locks.setdefault(b.binary.parent, threading.Lock())
 
 
 def source_fingerprint(b: Build) -> str:
@@ -169,7 +177,7 @@ def build(b: Build, quiet: bool = True) -> Path:
     env.pop("MAKEFLAGS", None)  # a make -j above us must not leak its jobserver here
     env.pop("MFLAGS", None)
     stamp = b.binary.parent / "bench-fingerprint.txt"
-    with _build_lock:
+    with _build_lock(b):
         fingerprint = source_fingerprint(b)
         if b.binary.exists() and (not stamp.exists() or
                                   stamp.read_text(encoding="ascii") != fingerprint):

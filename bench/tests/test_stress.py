@@ -46,10 +46,27 @@ def check(ok: bool, message: str, case: sc.Case, stage: int, what: str) -> None:
 # ----------------------------------------------------------------------------- fixtures
 
 @pytest.fixture(scope="session")
-def binaries():
+def binaries(request):
     """Each stage's build for a case (sc.case_build): its default, or with the model's
-    world-unit constants scaled for a scaled family member."""
+    world-unit constants scaled for a scaled family member. The first call makes every
+    build the session's cases need, two at a time."""
     cache: dict[tuple[int, float], Path] = {}
+    wanted = set()
+    for item in request.session.items:
+        params = getattr(getattr(item, "callspec", None), "params", {})
+        if isinstance(params.get("case"), sc.Case) and "stage" in params and not any(
+                m.name == "skip" for m in item.iter_markers()):
+            wanted.add((params["stage"], params["case"].units))
+    builds = [sc.case_build(s, u) for s, u in sorted(wanted)]
+    builds += [sc.reference_build(u) for u in sorted({u for _, u in wanted})]
+
+    def make(b: common.Build) -> None:
+        try:
+            common.build(b)
+        except common.BuildError:
+            pass  # get() reports it, as a skip, where the build is needed
+
+    common.parallel_map(make, builds, common.default_jobs())
 
     def get(stage: int, units: float = 1.0) -> Path:
         if (stage, units) not in cache:
