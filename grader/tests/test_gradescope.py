@@ -27,7 +27,8 @@ def test_archive_and_a_local_autograder_run(fake_lab: fakes.FakeLab, tmp_path: P
         names = set(zf.namelist())
         modes = {i.filename: (i.external_attr >> 16) & 0o777 for i in zf.infolist()}
     assert {"setup.sh", "run_autograder", "repo/Makefile", "repo/grader/__main__.py",
-            "repo/grader/tolerances.toml", "repo/solutions/lab1/march.c"} <= names
+            "repo/grader/tolerances.toml", "repo/solutions/lab1/march.c",
+            "repo/solutions/lab2/march.c"} <= names  # lab 2: the baseline's check
     assert modes["run_autograder"] & 0o111 and modes["setup.sh"] & 0o111
     assert not any(n.startswith("repo/grader/tests/") for n in names)
     assert any(n.startswith(f"repo/labs/lab{fake_lab.lab}/") for n in names)
