@@ -56,7 +56,8 @@ def knob_points(quick: bool, fov: float, height: int) -> list[Knob]:
         eps = common.footprint_eps(k, fov, height)
         points.append(Knob("HIT_EPS pixel", f"{k:g} px ({eps:.2g})", f"-DHIT_EPS={eps:.6g}"))
     points += [Knob("MAX_STEPS", f"steps {n}", f"-DMAX_STEPS={n}") for n in steps]
-    deltas = [1e-3] if quick else [1e-3, 1e-5]
+    # the difference step relative to t (default 3e-5): ten times coarser and finer
+    deltas = [3e-4] if quick else [3e-4, 3e-6]
     # stage 1 has numerical normals only: its knob is the difference step
     points += [Knob("normals", f"delta {d:g}", f"-DNORMAL_DELTA={d:g}",
                     skip_if="NORMALS_NUMERIC") for d in deltas]
