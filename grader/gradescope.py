@@ -2,13 +2,13 @@
 
 `package` writes build/gradescope/labN.zip holding setup.sh (Debian packages, a virtual
 environment, the reference pictures), run_autograder, and repo/: the harness, the scenes, the
-grader, the lab's starter and the solutions it needs (baseline, stage N, stage 2 for the
-double-precision check of the baseline). Gradescope unpacks
-it into /autograder/source. `autograde` grades /autograder/submission with public and hidden
-scenes and writes /autograder/results/results.json in Gradescope's format: a test per
-public scene, one per hidden scene (shown after the due date), the unit tests, speed and
-work, each with its points, and a leaderboard of speedups. SPHERE_AUTOGRADER_ROOT (or
---autograder-root) replaces /autograder, for a local run with a fake layout.
+grader, the lab's starter and the solutions it needs (baseline, stage N, and stage 2 for the
+double-precision check of the baseline). Gradescope unpacks it into /autograder/source.
+`autograde` grades /autograder/submission with public and hidden scenes and writes
+/autograder/results/results.json in Gradescope's format: a test per public scene, one per
+hidden scene (shown after the due date), the unit tests, speed and work, each with its
+points, and a leaderboard of speedups. SPHERE_AUTOGRADER_ROOT (or --autograder-root)
+replaces /autograder, for a local run with a fake layout.
 """
 
 from __future__ import annotations

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -117,17 +118,28 @@ def double_reference(layout: Layout, cache: Path) -> tuple[str, Path] | None:
     key = "double-" + files.digest_files(inputs, f"{DOUBLE_FLAGS}|{build.compiler_version()}"
                                          )[:24]
     folder = cache / "builds" / key
-    render = folder / f"solution{DOUBLE_STAGE}-double" / "render"
-    if not render.is_file():
-        run = subprocess.run(["make", "--no-print-directory", "-C", str(layout.root),
-                              f"solution{DOUBLE_STAGE}", "PRECISION=double",
-                              f"EXTRA_CFLAGS={DOUBLE_FLAGS}", f"BUILD={folder}",
-                              f"CC={build.compiler()}"], capture_output=True, text=True,
-                             check=False)
-        if run.returncode != 0 or not render.is_file():
-            raise RuntimeError(f"building the double-precision reference failed:\n"
-                               f"{run.stdout[-2000:]}{run.stderr[-4000:]}")
-    return key, render
+    binary = Path(f"solution{DOUBLE_STAGE}-double") / "render"
+    if not (folder / binary).is_file():
+        # built aside and moved into place, so that two graders never share a half build
+        (cache / "builds").mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=cache / "builds"))
+        try:
+            run = subprocess.run(["make", "--no-print-directory", "-C", str(layout.root),
+                                  f"solution{DOUBLE_STAGE}", "PRECISION=double",
+                                  f"EXTRA_CFLAGS={DOUBLE_FLAGS}", f"BUILD={tmp}",
+                                  f"CC={build.compiler()}"], capture_output=True, text=True,
+                                 check=False)
+            if run.returncode != 0 or not (tmp / binary).is_file():
+                raise RuntimeError(f"building the double-precision reference failed:\n"
+                                   f"{run.stdout[-2000:]}{run.stderr[-4000:]}")
+            if not (folder / binary).is_file():
+                if folder.exists():
+                    files.remove_tree(folder)
+                tmp.rename(folder)
+        finally:
+            if tmp.exists():
+                files.remove_tree(tmp)
+    return key, folder / binary
 
 
 def check_baseline(layout: Layout, cache: Path, scene: Scene, baseline: np.ndarray,
