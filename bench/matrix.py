@@ -4,9 +4,11 @@ Every existing stage is built with each compiler and level (make solutionN CC=cl
 OPT=-Ofast BUILD=build/matrix/clang-Ofast) and renders every stress case that is not heavy.
 Each build must agree with the same stage's gcc -O3 build within the image tolerance and
 count exactly as many non-finite pixels (a NaN check that fast-math deleted would count
-none), and bench/c/nan_check.c, built the same way, must still see NaN and Inf. One
-timed render of scenes/mixed_50.json per build shows whether the flags matter for speed
-(the paper found they do not). Writes build/matrix/matrix.csv and prints the table.
+none), and bench/c/nan_check.c, built the same way, must still see NaN and Inf; a case that
+a known bug or a known limit of float (PRECISION_LIMITS) already breaks for the stage is
+reported, not failed. One timed render of scenes/mixed_50.json per build shows whether the
+flags matter for speed (the paper found they do not). Writes build/matrix/matrix.csv and
+prints the table.
 
 usage: python -m bench.matrix [--stages "1 2"] [--compilers "gcc clang"]
 """
@@ -89,7 +91,9 @@ def run(args: argparse.Namespace) -> int:
                 pct = 100 * res["bad_fraction"]
                 if pct > worst:
                     worst, worst_case = pct, case.name
-                bug = sc.known_bug(case.name, stage)
+                # a known bug, or a case where float is known not to be enough for the
+                # stage: its picture is rounding-limited, so each build rounds it its own way
+                bug = sc.known_bug(case.name, stage) or sc.precision_limit(case, stage)
                 if pct > 100 * compare.MAX_BAD_FRACTION:
                     (known if bug else disagree).append(case.name)
                 if counts[(cc, opt)][case.name] != counts[BASELINE][case.name]:
@@ -124,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     table = Table(title=f"compiler matrix: against the same stage's gcc -O3 build; time of "
                         f"{rel(TIMING_SCENE)} at {TIMING_SIZE[0]}x{TIMING_SIZE[1]}")
     for col in ("stage", "compiler", "flags", "seconds", "x gcc -O3", "cases ok",
-                "worst % (case)", "NaN count", "nan_check", "off by a known bug"):
+                "worst % (case)", "NaN count", "nan_check", "off by a known bug or limit"):
         table.add_column(col)
     f = common.fmt
     for r in rows:

@@ -638,6 +638,12 @@ PRECISION_LIMITS = [
 ]
 
 
+def precision_limit(case: Case, stage: int) -> Limit | None:
+    """The limit where float is known not to be enough for this stage in this case."""
+    return next((lim for lim in PRECISION_LIMITS if lim.matches(case) and lim.applies(stage)),
+                None)
+
+
 def tier_pct(name: str) -> float:
     """A picture tier's bound in percent of pixels, from grader/tolerances.toml."""
     import tomllib
@@ -648,9 +654,9 @@ def tier_pct(name: str) -> float:
 def reference_limit(case: Case, stage: int) -> tuple[float, str | None]:
     """The most pixels over the rule (percent) that `stage` may have against the reference
     in `case`, and the reason where it is not the case's tier."""
-    for limit in PRECISION_LIMITS:
-        if limit.matches(case) and limit.applies(stage):
-            return limit.pct, limit.reason
+    limit = precision_limit(case, stage)
+    if limit is not None:
+        return limit.pct, limit.reason
     if case.loose_pct:
         return case.loose_pct
     return tier_pct("tight" if case.tight else "standard"), None
