@@ -6,11 +6,11 @@
  *   [p - h, p + h], so it is off by about (h / R)^2 / 6 on a surface of
  *   curvature radius R, and it blends the two faces of an edge over a band of
  *   width 2h.
- * - Rounding shrinks with h: a distance at a world point whose largest
- *   coordinate is L is off by a few units in the last place of L (about
- *   REAL_EPSILON * L: stage 1's 4x4 transform rounds products of size L and
- *   then cancels the object's position), and the difference divides that
- *   error by 2h.
+ * - Rounding shrinks with h: a distance at a world point p is off by a few
+ *   units in the last place of L = |p.x| + |p.y| + |p.z| (about
+ *   REAL_EPSILON * L: stage 1's 4x4 transform sums products of all three
+ *   coordinates into each object-space one, then cancels the object's
+ *   position), and the difference divides that error by 2h.
  *
  * Both scale with the scene, so h follows the scale of the point, the hit
  * distance t, as the hit threshold HIT_EPS * t does: h = NORMAL_DELTA * t is
@@ -28,10 +28,14 @@
  * Far from the origin (L much larger than t) rounding wins, so h never goes
  * below 32 units in the last place of L: p +- h stays distinct from p and each
  * component's rounding error stays at a few percent. In float this floor takes
- * over beyond L = 8 t (1e4 from the origin it is 0.04, where a float's spacing
- * is 1e-3), and there the normal is only as good as the distances allow: of
- * 16 to 64 units measured 1e3 and 1e4 from the origin, 32 had the smallest
- * worst case. In double it takes over beyond L = 1e8 t. */
+ * over beyond L = 8 t (1e4 from the origin along one axis it is 0.04, where a
+ * float's spacing is 1e-3), and there the normal is only as good as the
+ * distances allow: of 16 to 64 units measured 1e3 and 1e4 from the origin, 32
+ * had the smallest worst case. L summed over the axes, not the largest
+ * coordinate, makes a point moved along two or three axes lose far less at
+ * 1e3 (along x and z: 1.5% of the pixels off at worst, not 4%; 0.6% along one
+ * axis); at 1e4, where neither keeps the standard tier, it does a little worse
+ * (10% against 8%). In double the floor takes over beyond L = 1e8 t. */
 #include "normal_fd.h"
 #include "params.h"
 
@@ -39,8 +43,8 @@
 
 vec3 normal_by_differences(const scene *s, int index, vec3 p, real t)
 {
-    real largest = real_max(fabs(p.x), real_max(fabs(p.y), fabs(p.z)));
-    const real h = real_max(NORMAL_DELTA * t, largest * ROUNDING_FLOOR_ULPS * REAL_EPSILON);
+    real magnitude = fabs(p.x) + fabs(p.y) + fabs(p.z);
+    const real h = real_max(NORMAL_DELTA * t, magnitude * ROUNDING_FLOOR_ULPS * REAL_EPSILON);
     vec3 g = v3(scene_object_distance(s, index, v3(p.x + h, p.y, p.z)) -
                     scene_object_distance(s, index, v3(p.x - h, p.y, p.z)),
                 scene_object_distance(s, index, v3(p.x, p.y + h, p.z)) -
