@@ -17,6 +17,7 @@ import argparse
 import math
 import shutil
 import sys
+import textwrap
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -106,11 +107,11 @@ def table(data: dict[str, Any]) -> str:
             cell(row[c], *((tight, standard) if c != MODEL else (math.inf, math.inf)))
             for c in cols) + " |")
     w, h = data["size"]
-    lines += ["", f"Worst / mean percentage of pixels over the rule against the reference, "
-              f"over {len(data['bases'])} scenes at {w}x{h}; * above the tight tier "
-              f"({tight:g}%), ** above the standard tier ({standard:g}%). "
-              f"\"{MODEL}\": the reference's picture of the member against its picture of "
-              "the base scene (no stage is held to it)."]
+    lines += [""] + textwrap.wrap(
+        f"Worst / mean percentage of pixels over the rule against the reference, over "
+        f"{len(data['bases'])} scenes at {w}x{h}; * above the tight tier ({tight:g}%), ** "
+        f"above the standard tier ({standard:g}%). \"{MODEL}\": the reference's picture of "
+        "the member against its picture of the base scene (no stage is held to it).", 92)
     return "\n".join(lines)
 
 

@@ -558,11 +558,12 @@ def family_cases() -> list[Case]:
              lambda p=path, s=s: scaled(_load(p), s), s, {"family": "scaled", "by": s})
             for s in SCALES]
         for off in OFFSETS:
-            for i, axis in enumerate(AXES):
-                vector = tuple(off if j == i else 0.0 for j in range(3))
+            # along each axis, and along all three at once (every coordinate that large)
+            for axis in [*AXES, AXES]:
+                vector = tuple(off if a in axis else 0.0 for a in AXES)
                 members.append((f"moved_{axis}_{short(off)}", f"moved by {short(off)} along "
-                                f"{axis}", lambda p=path, v=vector: moved(_load(p), v), 1.0,
-                                {"family": "moved", "by": off, "axis": axis}))
+                                f"{' '.join(axis)}", lambda p=path, v=vector: moved(_load(p), v),
+                                1.0, {"family": "moved", "by": off, "axis": axis}))
         for tag, probes, make, units, extra in members:
             fast = base == FAST_BASE and tag in FAST_MEMBERS
             cases.append(Case(f"{base}.{tag}", f"{base} {probes}", make, size=FAMILY_SIZE,
@@ -576,9 +577,10 @@ FAMILY_CASES = family_cases()
 
 # ----------------------------------------------------------------------------- limits
 
-def moved_by(amount: float) -> Callable[[Case], bool]:
-    """The family members moved by `amount` along an axis."""
-    return lambda case: case.extra.get("family") == "moved" and case.extra.get("by") == amount
+def moved_by(amount: float, axes: int = 1) -> Callable[[Case], bool]:
+    """The family members moved by `amount` along one axis (axes=1) or all three (3)."""
+    return lambda case: (case.extra.get("family") == "moved" and case.extra.get("by") == amount
+                         and len(case.extra.get("axis", "")) == axes)
 
 
 def named(name: str) -> Callable[[Case], bool]:
@@ -591,22 +593,27 @@ def analytic_normals(stage: int) -> bool:
 
 FAR_NORMALS_1E3 = (
     "stage 1's numerical normals in float 1e3 from the origin: each distance there is off "
-    "by about a float's spacing, 6e-5 (its 4x4 transform rounds products of size 1e3, then "
-    "cancels the object's position), so the difference step is its rounding floor, 32 "
-    "spacings (3.8e-3, not 3e-5 t), and the normal carries a rounding error of a few "
-    "percent: within the standard tier, not the tight one")
+    "by a few units in the last place of the point's coordinates, 6e-5 each (its 4x4 "
+    "transform sums products of all three, then cancels the object's position), so the "
+    "difference step is its rounding floor, 32 such units of |x| + |y| + |z| (3.8e-3 along "
+    "one axis, 0.011 along three, not 3e-5 t), and the normal carries a rounding error of a "
+    "few percent: within the standard tier along one axis, not the tight one, and not "
+    "within the standard along all three, where three coordinates round")
 FAR_NORMALS_1E4 = (
     "stage 1's numerical normals in float 1e4 and more from the origin: a float's spacing "
-    "is 1e-3 there (7.8e-3 at 1e5), each distance is off by about that much, and no step "
-    "makes central differences of such distances a good normal: 32 spacings (0.04), the "
-    "smallest worst case of 16 to 64 measured, still leave a few percent of rounding error "
-    "(smaller steps are noisier, larger ones blur edges); the analytic normals of the later "
-    "stages do not have it")
+    "is 1e-3 there (7.8e-3 at 1e5), each distance is off by a few of them, and no step "
+    "makes central differences of such distances a good normal: the floor of 32 units in "
+    "the last place (0.04 along one axis, 0.11 along three), the smallest worst case of 16 "
+    "to 64 measured, still leaves a few percent of rounding error (smaller steps are "
+    "noisier, larger ones blur edges); the analytic normals of the later stages do not "
+    "have it")
 FAR_SHADOWS_1E4 = (
     "float 1e4 from the origin: the hit point and every distance along the shadow ray "
     "carry about a float's spacing there, 1e-3, as much as the shadow ray's start (HIT_EPS "
     "= 1e-3 world units) and a fifteenth of the hit threshold at t = 15; the soft shadow's "
-    "k d / t near its start amplifies it, and soft-shadow terminators and penumbrae move")
+    "k d / t near its start amplifies it, and soft-shadow terminators and penumbrae move, "
+    "more when all three coordinates round")
+
 
 @dataclass(frozen=True)
 class Limit:
@@ -625,16 +632,22 @@ class Limit:
 # "Scale and offset"), so that a stage that loses more than float must still fails.
 NUMERIC, ANALYTIC = "stage 1 (numerical normals)", "the stages with analytic normals"
 PRECISION_LIMITS = [
-    Limit("the families moved by 1e3", moved_by(1e3), NUMERIC, numeric_normals, 1.0,
-          FAR_NORMALS_1E3),
-    Limit("the families moved by 1e4", moved_by(1e4), NUMERIC, numeric_normals, 10.0,
-          FAR_NORMALS_1E4),
-    Limit("the families moved by 1e4", moved_by(1e4), ANALYTIC, analytic_normals, 3.0,
-          FAR_SHADOWS_1E4),
-    Limit("`translated_1e4`", named("translated_1e4"), NUMERIC, numeric_normals, 2.0,
+    Limit("the families moved by 1e3 along one axis", moved_by(1e3), NUMERIC, numeric_normals,
+          1.0, FAR_NORMALS_1E3),
+    Limit("the families moved by 1e3 along x, y and z", moved_by(1e3, 3), NUMERIC,
+          numeric_normals, 2.5, FAR_NORMALS_1E3),
+    Limit("the families moved by 1e4 along one axis", moved_by(1e4), NUMERIC, numeric_normals,
+          10.0, FAR_NORMALS_1E4),
+    Limit("the families moved by 1e4 along x, y and z", moved_by(1e4, 3), NUMERIC,
+          numeric_normals, 18.0, FAR_NORMALS_1E4),
+    Limit("`translated_1e4`", named("translated_1e4"), NUMERIC, numeric_normals, 3.0,
           FAR_NORMALS_1E4),
     Limit("`translated_1e5`", named("translated_1e5"), NUMERIC, numeric_normals, 12.0,
           FAR_NORMALS_1E4),
+    Limit("the families moved by 1e4 along one axis", moved_by(1e4), ANALYTIC,
+          analytic_normals, 2.5, FAR_SHADOWS_1E4),
+    Limit("the families moved by 1e4 along x, y and z", moved_by(1e4, 3), ANALYTIC,
+          analytic_normals, 4.0, FAR_SHADOWS_1E4),
 ]
 
 
@@ -779,9 +792,9 @@ def readme_text() -> str:
                   "times S^2 (so the radiance arriving stays), rendered by builds whose "
                   "world-unit constants are scaled too (`MAX_DISTANCE * S`, `FOG_SIGMA / "
                   "S^3`: `model_cflags`), the reference's alike;")
-    lines += item(f"- `moved_A_D`, A in {', '.join(AXES)}, D in "
-                  f"{', '.join(short(x) for x in OFFSETS)}: camera, lights and objects moved "
-                  "by D along A, each plane's displacement by its normal's share of it.")
+    lines += item(f"- `moved_A_D`, A in {', '.join(AXES)} and {AXES} (all three at once), D "
+                  f"in {', '.join(short(x) for x in OFFSETS)}: camera, lights and objects "
+                  "moved by D along A, each plane's displacement by its normal's share of it.")
     lines += [""]
     lines += wrap(f"Each is rendered at {w}x{h} by every stage and held to the tight tier "
                   f"({tight:g}% of the pixels over the rule; the standard tier is "
