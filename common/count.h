@@ -14,7 +14,7 @@
 enum flop_kind {
     ADD,   /* additions and subtractions */
     MUL,   /* multiplications */
-    FMA,   /* fused multiply-adds: two flops each in the total */
+    FMA,   /* fused multiply-adds (vector intrinsics, stage 6): two flops each */
     DIV,   /* divisions */
     SQRT,  /* square roots */
     CMP,   /* comparisons, min, max, clamp (per comparison) */
@@ -48,6 +48,12 @@ extern int count_phase_now;
 #define WORK(kind, n) ((void)0)
 #define COUNT_PHASE(ph) ((void)0)
 #endif
+
+/* n multiply-adds written as a * b + c in C: a multiplication and an addition each.
+ * The compiler never fuses them: -std=c11 turns contraction off (-ffp-contract=off)
+ * and stages 1-5 are built without -mfma, so only stage 6's intrinsics
+ * (_mm256_fmadd_ps) are fused multiply-adds, counted with FLOPS(FMA, n). */
+#define FLOPS_MADD(n) (FLOPS(MUL, n), FLOPS(ADD, n))
 
 /* Writes `, "flops": {...}, "work": {...}` (the tail of a JSON object) or
  * nothing when counting is off; returns 1 if it wrote something. */

@@ -28,7 +28,7 @@ mat4 mat4_world_to_object(vec3 position, vec3 rotation_deg);
 static inline vec3 mat3_apply(const mat3 *a, vec3 v)
 {
     FLOPS(MUL, 3);
-    FLOPS(FMA, 6);
+    FLOPS_MADD(6);
     WORK(WORK_MVM, 1);
     return v3(a->m[0][0] * v.x + a->m[0][1] * v.y + a->m[0][2] * v.z,
               a->m[1][0] * v.x + a->m[1][1] * v.y + a->m[1][2] * v.z,
@@ -40,18 +40,20 @@ static inline vec3 mat3_apply(const mat3 *a, vec3 v)
 static inline vec3 mat3_apply_transposed(const mat3 *a, vec3 v)
 {
     FLOPS(MUL, 3);
-    FLOPS(FMA, 6);
+    FLOPS_MADD(6);
     WORK(WORK_MVM, 1);
     return v3(a->m[0][0] * v.x + a->m[1][0] * v.y + a->m[2][0] * v.z,
               a->m[0][1] * v.x + a->m[1][1] * v.y + a->m[2][1] * v.z,
               a->m[0][2] * v.x + a->m[1][2] * v.y + a->m[2][2] * v.z);
 }
 
-/* The affine product with a 4x4 matrix, w = 1 (the last row is 0 0 0 1). */
+/* The affine product with a 4x4 matrix, w = 1 (the last row is 0 0 0 1): per row
+ * 3 multiplications and 3 additions, 18 flops in all, as many as mat3_apply() after
+ * a subtraction (stage 2's to_object). */
 static inline vec3 mat4_apply_point(const mat4 *a, vec3 p)
 {
-    FLOPS(MUL, 3);
-    FLOPS(FMA, 9);
+    FLOPS(MUL, 9);
+    FLOPS(ADD, 9);
     WORK(WORK_MVM, 1);
     return v3(a->m[0][0] * p.x + a->m[0][1] * p.y + a->m[0][2] * p.z + a->m[0][3],
               a->m[1][0] * p.x + a->m[1][1] * p.y + a->m[1][2] * p.z + a->m[1][3],

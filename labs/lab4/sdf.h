@@ -44,10 +44,10 @@ static inline real sd_torus(vec3 p, real r1, real r2)
      * ring's centre line */
     real qx = sqrt(p.x * p.x + p.z * p.z) - r1;
     FLOPS(MUL, 1);
-    FLOPS(FMA, 1);
+    FLOPS_MADD(1);
     FLOPS(SQRT, 2);
     FLOPS(ADD, 2);
-    FLOPS(FMA, 1);
+    FLOPS_MADD(1);
     FLOPS(MUL, 1);
     return sqrt(qx * qx + p.y * p.y) - r2;
 }
@@ -66,7 +66,7 @@ static inline real sd_cone(vec3 p, real r1, real r2, real h)
     real sign = (cbx < 0 && cay < 0) ? -1 : 1; /* inside both the slab and the slant */
     real d2 = real_min(cax * cax + cay * cay, cbx * cbx + cby * cby);
     FLOPS(MUL, 5);
-    FLOPS(FMA, 6);
+    FLOPS_MADD(6);
     FLOPS(ADD, 9);
     FLOPS(DIV, 1);
     FLOPS(SQRT, 2);
@@ -162,7 +162,7 @@ static inline int closer_torus(vec3 p, real r1, real r2, real *best)
     real qx = sqrt(p.x * p.x + p.z * p.z) - r1; /* this root is needed for qx itself */
     real reach = *best + r2, d2 = qx * qx + p.y * p.y;
     FLOPS(MUL, 2);
-    FLOPS(FMA, 2);
+    FLOPS_MADD(2);
     FLOPS(SQRT, 1);
     FLOPS(ADD, 2);
     FLOPS(CMP, 2);
@@ -182,7 +182,7 @@ static inline int closer_cone(vec3 p, real r1, real r2, real h, real *best)
     real d2 = real_min(cax * cax + cay * cay, cbx * cbx + cby * cby);
     real b = *best;
     FLOPS(MUL, 5);
-    FLOPS(FMA, 6);
+    FLOPS_MADD(6);
     FLOPS(ADD, 9);
     FLOPS(DIV, 1);
     FLOPS(SQRT, 1);

@@ -68,7 +68,7 @@ static inline void nearest_of_kind(const shape_list *l, const local_ray *rays,
             real len2 = r->closest_dist2 + dt * dt; /* squared distance from the centre */
             WORK(WORK_BOUND, 1);
             FLOPS(ADD, 2);
-            FLOPS(FMA, 1);
+            FLOPS_MADD(1);
             FLOPS(MUL, 1);
             FLOPS(CMP, 2);
             if (!(reach > 0) || !(len2 < reach * reach)) continue;
