@@ -55,11 +55,11 @@ int main(int argc, char **argv)
     }
     camera cam = camera_make(&desc.camera, opt.width, opt.height);
 
-    double t0 = seconds_now();
+    double t0 = seconds_now(), u0 = cpu_seconds_now();
     uint64_t c0 = cycles_now();
     render(s, &cam, &fb);
     uint64_t c1 = cycles_now();
-    double t1 = seconds_now();
+    double t1 = seconds_now(), u1 = cpu_seconds_now();
 
     size_t n = (size_t)opt.width * opt.height, hits = 0, nonfinite = 0;
     unsigned long long steps = 0;
@@ -78,9 +78,9 @@ int main(int argc, char **argv)
         printf("{\"stage\": \"%s\", \"scene\": ", BUILD_NAME);
         print_json_string(stdout, opt.scene_path);
         printf(", \"objects\": %d, \"width\": %d, \"height\": %d, \"precision\": \"%s\", "
-               "\"seconds\": %.6f, \"cycles\": %llu, \"hits\": %zu, \"primary_steps\": %llu, "
-               "\"nonfinite\": %zu",
-               desc.object_count, opt.width, opt.height, REAL_NAME, t1 - t0,
+               "\"seconds\": %.6f, \"cpu_seconds\": %.6f, \"cycles\": %llu, \"hits\": %zu, "
+               "\"primary_steps\": %llu, \"nonfinite\": %zu",
+               desc.object_count, opt.width, opt.height, REAL_NAME, t1 - t0, u1 - u0,
                (unsigned long long)(c1 - c0), hits, steps, nonfinite);
         count_print_json(stdout);
         printf("}\n");

@@ -163,7 +163,7 @@ def test_two_runs_give_the_same_bytes(renderer: Renderer, tmp_path: Path) -> Non
 def test_json_line_reports_the_render(renderer: Renderer) -> None:
     info = json_line(run_render(renderer, SMALL_SCENE, "-W", str(SMALL_W), "-H", str(SMALL_H)))
     for key in ("stage", "scene", "objects", "width", "height", "precision", "seconds",
-                "cycles", "hits", "primary_steps", "nonfinite"):
+                "cpu_seconds", "cycles", "hits", "primary_steps", "nonfinite"):
         assert key in info, f"the JSON line has no {key!r}: {info}"
     pixels = SMALL_W * SMALL_H
     assert info["stage"] == renderer.name, "the JSON line names another build"
@@ -172,6 +172,9 @@ def test_json_line_reports_the_render(renderer: Renderer) -> None:
     assert info["objects"] == scene_object_count(SMALL_SCENE)
     assert info["precision"] == "float"
     assert info["seconds"] > 0 and info["cycles"] > 0, f"no time measured: {info}"
+    # CPU time of the render alone: never more than its wall time (one thread), plus the
+    # clocks' granularity
+    assert 0 < info["cpu_seconds"] <= info["seconds"] + 2e-3, f"CPU time: {info}"
     assert 0 < info["hits"] <= pixels, f"hits {info['hits']} of {pixels} pixels"
     assert info["primary_steps"] >= pixels, "fewer primary steps than pixels"
     assert info["nonfinite"] == 0
