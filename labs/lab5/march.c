@@ -15,19 +15,27 @@ static inline void nearest_of_kind(const shape_list *l, shape_kind kind, vec3 p_
 {
     for (int i = 0; i < l->count; i++) {
         const shape *sh = &l->items[i];
-        // TODO(lab5): this is a matrix-vector product per step and shape: move it out of the loop.
-        vec3 p = to_object(sh, p_world);
+#ifndef BOUND_BEFORE_TRANSFORM
+        /* the paper's order: into object space, then the bound test */
+        vec3 p = to_object(sh, p_world), centre_to_p = p;
+#else /* a knob to measure the order: the test needs only p - position (lab 5's README) */
+        vec3 centre_to_p = v3_sub(p_world, sh->position);
+#endif
         if (kind != KIND_PLANE) {
             /* early termination: if even the enclosing sphere is no nearer than
              * *best, the shape cannot be, and its exact distance is not needed */
             real reach = *best + sh->bound_radius;
-            real len2 = v3_length2(p);
+            real len2 = v3_length2(centre_to_p);
             WORK(WORK_BOUND, 1);
             FLOPS(ADD, 1);
             FLOPS(MUL, 1);
             FLOPS(CMP, 2);
             if (!(reach > 0) || !(len2 < reach * reach)) continue;
         }
+#ifdef BOUND_BEFORE_TRANSFORM
+        // TODO(lab5): this is a matrix-vector product per step and shape: move it out of the loop.
+        vec3 p = to_object(sh, p_world);
+#endif
         WORK(WORK_EXACT, 1);
         if (shape_closer(kind, sh, p, best)) *nearest = sh->id;
     }
