@@ -42,10 +42,25 @@ def march_code(binary: Path) -> str:
     return code
 
 
+def objdump(binary: Path) -> str:
+    if not binary.exists():
+        pytest.fail(f"{binary} is missing: run `make solutions labs` first")
+    return subprocess.run(["objdump", "-d", "--no-show-raw-insn", str(binary)], check=True,
+                          capture_output=True, text=True).stdout
+
+
 def calls_in_march(binary: Path) -> list[str]:
-    """Indirect calls and calls to vector helpers in the march functions."""
-    return [line.strip() for line in march_code(binary).splitlines()
-            if re.search(r"\bcall\s+\*|call\s+[0-9a-f]+ <v3_", line)]
+    """The calls left in the march, as the grader counts them for lab 2."""
+    from grader.marchcalls import calls_in_march as grader_calls
+    from grader.static import common_functions
+
+    return grader_calls(objdump(binary), common_functions(REPO / "common"))
+
+
+def solution_stages() -> list[int]:
+    """Every stage with a solution; stage 6 only where it was built (it needs AVX2)."""
+    found = sorted(int(p.name[3:]) for p in (REPO / "solutions").glob("lab*"))
+    return [n for n in found if n != 6 or (BUILD / "solution6" / "render").exists()]
 
 
 def test_starters_are_their_solutions_plus_markers() -> None:
@@ -65,15 +80,37 @@ def test_sync_check_catches_a_drifted_starter(tmp_path: Path) -> None:
     assert "labs/lab4/march.c" in result.stdout and "drifted" in result.stdout
 
 
-def test_lab2_solution_leaves_no_calls_in_the_march() -> None:
-    calls = calls_in_march(BUILD / "solution2" / "render")
-    assert not calls, f"calls left in the stage 2 march: {calls[:5]}"
+@pytest.mark.parametrize("stage", [n for n in solution_stages() if n >= 2])
+def test_lab2_lesson_holds_in_every_later_stage_no_calls_left_in_the_march(stage: int) -> None:
+    calls = calls_in_march(BUILD / f"solution{stage}" / "render")
+    assert not calls, f"calls left in the stage {stage} march: {calls[:5]}"
 
 
 def test_lab2_check_finds_the_baseline_calls() -> None:
     """The same check on lab 2's starting point (stage 1) must find its pointer calls."""
     calls = calls_in_march(BUILD / "solution1" / "render")
-    assert any("*" in c for c in calls), "no indirect call found in the stage 1 march"
+    assert any("call   *" in c or "call *" in c for c in calls), calls
+
+
+def fma_instructions(binary: Path) -> int:
+    return len(re.findall(r"\bv?f(n?)m(add|sub)\w*\s", objdump(binary)))
+
+
+def counted_fma(binary: Path) -> int:
+    import json
+    out = subprocess.run([str(binary), str(REPO / "scenes" / "mixed_10.json"), "-W", "16",
+                          "-H", "9"], check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])["flops"]["fma"]
+
+
+@pytest.mark.parametrize("stage", solution_stages())
+def test_fused_multiply_adds_are_counted_exactly_where_they_run(stage: int) -> None:
+    """No stage before 6 has an FMA instruction (no -mfma, and -std=c11 turns contraction
+    off), so none may count one: FLOPS_MADD counts a multiplication and an addition."""
+    has = fma_instructions(BUILD / f"solution{stage}" / "render")
+    counted = counted_fma(BUILD / f"solution{stage}-count" / "render")
+    assert (has > 0) == (counted > 0), (
+        f"stage {stage}: {has} FMA instructions in the binary, {counted} FMAs counted")
 
 
 def ymm_instructions(binary: Path) -> int:
