@@ -5,6 +5,9 @@
 #   make demo [SCENE= WIDTH= HEIGHT=]   every stage on one scene, live table (build/demo/)
 #   make stress            the whole stress suite and the compiler matrix
 #   make scenes            generate the sweep scenes into build/scenes/
+#   make measured [ROUNDS=N QUICK=1]   this machine's measured table (docs/measured/), the
+#                          figures the READMEs and slides quote
+#   make quote-figures [MEASURED=docs/measured/NAME.json]   the READMEs' figures from it
 #
 # Every target runs over the stages that exist (STAGES with a solutions/labN folder).
 
@@ -16,7 +19,7 @@ BENCH_SIZE = $(if $(WIDTH),--width $(WIDTH)) $(if $(HEIGHT),--height $(HEIGHT))
 
 # `venv` (the Python environment from requirements.txt) and `deps` (also the C toolchain
 # and libraries) come from mk/test.mk.
-.PHONY: bench bench-ladder demo stress scenes
+.PHONY: bench bench-ladder demo stress scenes measured quote-figures
 
 bench: venv
 	$(BENCH_PY) -m bench.run_bench $(BENCH_QUICK) $(BENCH_ARGS) $(BENCH_SIZE)
@@ -35,3 +38,9 @@ stress: venv
 
 scenes: venv
 	$(BENCH_PY) scenes/generate.py sweep --out-dir build/scenes
+
+measured: venv
+	$(BENCH_PY) -m bench.measured $(if $(ROUNDS),--rounds $(ROUNDS)) $(BENCH_QUICK)
+
+quote-figures: venv
+	$(BENCH_PY) -m bench.quotes $(if $(MEASURED),--table $(MEASURED))
