@@ -25,6 +25,32 @@ CJSON_LIBS := $(shell pkg-config --libs libcjson 2>/dev/null || echo -lcjson)
 BASE_CFLAGS := -std=c11 -D_POSIX_C_SOURCE=200809L $(WARN) $(CJSON_CFLAGS)
 LIBS := $(CJSON_LIBS) -lm
 
+# What a build needs beyond make: a C compiler and cJSON's header, and Criterion's for the
+# unit tests and the grader. A goal that builds stops at once with one line when one is
+# missing, naming `make deps`, which installs them with apt-get (`make test` and `make
+# demo` run it first, so they are not checked here).
+SETS_UP := test deps venv demo help clean scenes grader-test slides-test slides-clean quote-figures
+NEEDS_BUILD := $(filter-out $(SETS_UP),$(or $(MAKECMDGOALS),all))
+NEEDS_TESTS := $(filter unit-% grade batch gradescope check expect-fail-lab1,$(NEEDS_BUILD))
+# has_header(HEADER): "ok" when the compiler finds HEADER with this build's flags
+has_header = $(shell printf '\043include <$(1)>\n' | $(CC) $(CJSON_CFLAGS) $(EXTRA_CFLAGS) \
+	-E -x c - >/dev/null 2>&1 && echo ok)
+ifneq ($(NEEDS_BUILD),)
+ifeq ($(shell command -v $(firstword $(CC)) 2>/dev/null),)
+$(error make $(NEEDS_BUILD): no C compiler '$(CC)': run 'make deps' (it installs build-essential))
+endif
+ifneq ($(call has_header,cjson/cJSON.h),ok)
+$(error make $(NEEDS_BUILD): cjson/cJSON.h not found, libcjson-dev is missing: run 'make deps' \
+	to install it)
+endif
+ifneq ($(NEEDS_TESTS),)
+ifneq ($(call has_header,criterion/criterion.h),ok)
+$(error make $(NEEDS_BUILD): criterion/criterion.h not found, libcriterion-dev is missing: run \
+	'make deps' to install it)
+endif
+endif
+endif
+
 # Flags a stage's lesson adds (only the stage that teaches them may change them).
 STAGE_CFLAGS_6 := -mavx2 -mfma
 

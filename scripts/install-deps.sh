@@ -71,15 +71,19 @@ install_venv() {
         say "$VENV: up to date with $REQUIREMENTS"
         return
     fi
-    command -v "$PYTHON" >/dev/null 2>&1 || die "$PYTHON not found (run without --venv first)"
+    command -v "$PYTHON" >/dev/null 2>&1 || \
+        die "$PYTHON not found: run 'make deps' (it installs python3 with apt-get)"
+    "$PYTHON" -c 'import ensurepip, venv' 2>/dev/null || \
+        die "$PYTHON cannot make a virtual environment: run 'make deps' (it installs python3-venv)"
     # a half-made environment (no pip, or its python gone) is made again from scratch
     if ! "$VENV/bin/python" -m pip --version >/dev/null 2>&1; then
         say "creating $VENV with $("$PYTHON" --version 2>&1)"
         rm -rf "$VENV"
-        "$PYTHON" -m venv "$VENV" || die "$PYTHON -m venv failed (on Debian: python3-venv)"
+        "$PYTHON" -m venv "$VENV" || die "$PYTHON -m venv failed: run 'make deps' (python3-venv)"
     fi
-    say "installing $REQUIREMENTS into $VENV"
-    "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$REQUIREMENTS"
+    say "installing $REQUIREMENTS into $VENV (once; a few minutes)"
+    "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$REQUIREMENTS" || \
+        die "pip could not install $REQUIREMENTS into $VENV (is the package index reachable?)"
     touch "$VENV/.installed"
 }
 

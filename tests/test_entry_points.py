@@ -1,0 +1,75 @@
+"""The entry points a student or an instructor types first: each one sets up what it needs,
+or stops with one line that names the command which does (`make deps`).
+
+Missing packages are simulated, not uninstalled: a build whose compiler finds no system
+headers (EXTRA_CFLAGS=-nostdinc, with a folder holding only cJSON's header where Criterion's
+must be missing), and a Python that does not exist where the environment must be made.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from renderkit import REPO
+
+
+def make(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
+    return subprocess.run(["make", "--no-print-directory", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=300)
+
+
+def lines(run: subprocess.CompletedProcess) -> list[str]:
+    return [ln for ln in (run.stdout + run.stderr).splitlines() if ln.strip()]
+
+
+@pytest.mark.parametrize("goal", ["lab3", "solution2", "grade", "bench", "slides", "batch"])
+def test_a_build_without_cjson_stops_in_one_line_naming_make_deps(goal: str,
+                                                                 tmp_path: Path) -> None:
+    run = make(goal, f"BUILD={tmp_path}/build", "EXTRA_CFLAGS=-nostdinc", "LAB=3",
+               f"SUBMISSIONS={tmp_path}", f"OUT={tmp_path}/out")
+    assert run.returncode != 0
+    said = lines(run)
+    assert len(said) == 1, said
+    assert "libcjson-dev is missing" in said[0] and "make deps" in said[0], said[0]
+    assert not (tmp_path / "build").exists(), "it built something first"
+
+
+def test_unit_tests_without_criterion_stop_in_one_line_naming_make_deps(
+        tmp_path: Path) -> None:
+    only_cjson = tmp_path / "include"
+    (only_cjson / "cjson").mkdir(parents=True)
+    header = Path("/usr/include/cjson/cJSON.h")
+    if not header.is_file():
+        pytest.skip(f"{header} is not where Debian puts it")
+    shutil.copy2(header, only_cjson / "cjson" / "cJSON.h")
+    builtin = subprocess.run(["cc", "-print-file-name=include"], capture_output=True,
+                             text=True).stdout.strip()  # the compiler's own stddef.h
+    flags = f"EXTRA_CFLAGS=-nostdinc -I{only_cjson} -I{builtin}"
+    run = make("unit-lab3", f"BUILD={tmp_path}/build", flags)
+    said = lines(run)
+    assert run.returncode != 0 and len(said) == 1, said
+    assert "libcriterion-dev is missing" in said[0] and "make deps" in said[0], said[0]
+    # a renderer needs no Criterion: the same flags get past the check (the build itself
+    # then fails on the missing C library headers, which only -nostdinc took away)
+    run = make("-n", "lab3", f"BUILD={tmp_path}/build", flags)
+    assert run.returncode == 0, lines(run)
+
+
+def test_grading_without_a_python_environment_makes_it_or_names_make_deps(
+        tmp_path: Path) -> None:
+    run = make("grade", "LAB=3", f"VENV={tmp_path}/venv", f"PYTHON={tmp_path}/no-python3")
+    assert run.returncode != 0
+    said = [ln for ln in lines(run) if not ln.startswith("make")]
+    assert len(said) == 1, lines(run)
+    assert "no-python3 not found" in said[0] and "make deps" in said[0], said[0]
+
+
+def test_setting_up_is_never_refused_for_what_it_installs(tmp_path: Path) -> None:
+    """make deps and make test install the packages: the check must not stop them."""
+    for goal in ("deps", "test", "venv", "help"):
+        run = make("-n", goal, f"BUILD={tmp_path}/build", "EXTRA_CFLAGS=-nostdinc")
+        assert f"make {goal}:" not in run.stdout + run.stderr, (goal, lines(run)[:3])
