@@ -30,8 +30,11 @@ SCENES_DIR = ROOT / "scenes"
 GENERATED_SCENES = ROOT / "build" / "scenes"
 PAPER_SCENES = ROOT.parent / "shared" / "paper-scenes"
 
-SCALAR_PEAK = 4.0  # flops per cycle: two FMA ports, scalar (the paper's peak)
-AVX2_PEAK = 32.0  # flops per cycle: two FMA ports, eight float lanes
+# Peaks in flops per core cycle. Stages 1-5 run no fused multiply-add (no -mfma, and
+# -std=c11 turns contraction off): two ports, an addition or a multiplication each per
+# cycle. Stage 6's vector code fuses: two FMA ports, eight float lanes, two flops each.
+SCALAR_PEAK = 2.0
+AVX2_PEAK = 32.0
 FLOP_KINDS = ("add", "mul", "fma", "div", "sqrt", "cmp", "other", "pow", "tan", "exp")
 FLOP_WEIGHT = {"fma": 2, "pow": 30, "tan": 30, "exp": 30}  # the paper's weighting
 FULL_SIZE = (480, 270)  # the benchmark's image: a quarter of the paper's 960x540 (README)

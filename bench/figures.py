@@ -166,7 +166,8 @@ def figure_performance(rows, path: Path) -> Path:
     fig, ax = _per_stage_plot(series, log_y=False)
     ax.axhline(SCALAR_PEAK, ls="--", color="0.3", lw=1.5)
     ax.axhline(AVX2_PEAK, ls="--", color="0.3", lw=1.5)
-    ax.text(0.01, SCALAR_PEAK * 1.08, f"scalar peak {SCALAR_PEAK:g} flops/cycle (2 FMA)",
+    ax.text(0.01, SCALAR_PEAK * 1.08,
+            f"scalar peak {SCALAR_PEAK:g} flops/cycle (2 ports, no FMA)",
             transform=ax.get_yaxis_transform(), fontsize=12)
     ax.text(0.01, AVX2_PEAK * 1.08, f"AVX2 peak {AVX2_PEAK:g} flops/cycle (2 FMA x 8)",
             transform=ax.get_yaxis_transform(), fontsize=12)
