@@ -411,7 +411,7 @@ def noise(t: Table, quick: bool, size: tuple[int, int], log: Callable[[str], Non
     student = BUILD_ROOT / "noise" / "render"
     student.parent.mkdir(parents=True, exist_ok=True)
     shutil.copy2(solution, student)
-    fractions, speedups = [], []
+    fractions, speedups, targets = [], [], []
     for _ in range(repeats):
         per_scene = []
         for scene in TIMING:
@@ -427,6 +427,7 @@ def noise(t: Table, quick: bool, size: tuple[int, int], log: Callable[[str], Non
         g = geomean([a for a, _ in per_scene])
         target = geomean([1 + FRACTION * (b - 1) for _, b in per_scene])
         speedups.append(g)
+        targets.append(target)
         fractions.append(score.linear(g, 1.0, target))
     log(f"  lab 3 under the grader's protocol: speedups {['%.3f' % s for s in speedups]}, "
         f"speed fractions {['%.2f' % f for f in fractions]}")
@@ -436,6 +437,11 @@ def noise(t: Table, quick: bool, size: tuple[int, int], log: Callable[[str], Non
     t.put("noise.3.n", repeats, lambda v: f"{v:.0f}", f"how many times: {what}")
     t.put("noise.3.speedup_min", min(speedups), factor, f"lowest speedup of the copy: {what}")
     t.put("noise.3.speedup_max", max(speedups), factor, f"highest speedup of the copy: {what}")
+    t.put("noise.3.target", statistics.median(targets), factor, f"the median full-marks "
+          f"target of those grades: {what}")
+    t.put("noise.3.spread", (max(speedups) - min(speedups)) / (statistics.median(targets) - 1),
+          pct, f"the spread of the copy's speedups (highest less lowest) as a share of the "
+          f"way from the floor (1x) to the target: {what}")
     t.put("noise.3.fraction_min", min(fractions), pct, f"the lowest share of the speed points "
           f"the copy earned: {what}")
     t.put("noise.3.fraction_median", statistics.median(fractions), pct,
