@@ -23,13 +23,13 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from grader import extract, imageio, sandbox
+from grader import answers, extract, imageio, sandbox
 from grader import report as reports
 from grader.config import PACKAGE, Layout, Rules, common_names
 from grader.grade import Session, Settings, environment
 
 BASE_COLUMNS = ["submission", "status", "score", "max_score", "speedup", "work_ratio",
-                "sha256", "elapsed_s", "message"]
+                "answers", "sha256", "elapsed_s", "message"]
 
 
 def scene_columns(session: Session) -> list[str]:
@@ -48,7 +48,8 @@ def row_of(rep: dict[str, Any], session: Session) -> dict[str, Any]:
     row: dict[str, Any] = {
         "submission": rep["submission"], "status": rep["status"], "score": rep["score"],
         "max_score": rep["max_score"], "speedup": _fmt(speed.get("geomean_speedup")),
-        "work_ratio": _fmt(work.get("ratio", work.get("count"))), "sha256": rep["sha256"],
+        "work_ratio": _fmt(work.get("ratio", work.get("count"))), "answers": _answered(rep),
+        "sha256": rep["sha256"],
         "elapsed_s": rep.get("elapsed_s", ""),
         "message": (rep["messages"][0] if rep["messages"] else "")[:300].replace("\n", " "),
     }
@@ -66,6 +67,23 @@ def row_of(rep: dict[str, Any], session: Session) -> dict[str, Any]:
             row[f"{label}:starter_s"] = _fmt(times.get("starter"))
             row[f"{label}:speedup"] = _fmt(entry.get("speedup"))
     return row
+
+
+def _answered(rep: dict[str, Any]) -> str:
+    """'3/4' questions answered, 'none' without an ANSWERS.md, '' for a lab without any."""
+    info = rep.get("answers") or {}
+    if not info.get("questions"):
+        return ""
+    return f"{info['answered']}/{info['questions']}" if info.get("present") else "none"
+
+
+def write_answers(out: Path, lab: int) -> Path | None:
+    """OUT/answers.md: every graded submission's written answers, question by question."""
+    reps = [json.loads(p.read_text()) for p in sorted((out / "submissions").glob(
+        "*/report.json"))]
+    if not any((r.get("answers") or {}).get("questions") for r in reps):
+        return None
+    return imageio.atomic_write_bytes(out / "answers.md", answers.collect(reps, lab).encode())
 
 
 def _fmt(value: Any) -> str:
@@ -241,9 +259,12 @@ def run(layout: Layout, rules: Rules, lab: int, submissions: Path, out: Path,
     target = _typical_target(out)
     plot = histogram(rows, out / "speedups.png", lab, target)
     info["histogram"] = str(plot) if plot else None
+    said = write_answers(out, lab)
+    info["answers"] = str(said) if said else None
     reports.write_json(out / "summary.json", info)
     console.print(summary_table(info))
-    console.print(f"grades: {grades_path}" + (f"; histogram: {plot}" if plot else ""))
+    console.print(f"grades: {grades_path}" + (f"; histogram: {plot}" if plot else "")
+                  + (f"; written answers: {said}" if said else ""))
     return 1 if errors else 0
 
 

@@ -13,7 +13,8 @@ PACKAGE = Path(__file__).resolve().parent
 TOLERANCES = PACKAGE / "tolerances.toml"
 HIDDEN = PACKAGE / "hidden.toml"
 WORK_METRICS = ("march_flops_per_step", "march_sqrt_per_step", "exact_evals_per_step",
-                "mvm_per_step", "ymm")
+                "mvm_per_step", "ymm", "calls")
+STATIC_METRICS = ("ymm", "calls")  # checks of the binary, not ratios of counters
 
 
 def sha256_file(path: Path) -> str:
@@ -31,6 +32,15 @@ class Tier:
 
 
 @dataclass(frozen=True)
+class Milestone:
+    """A part of a lab graded on its own: a Criterion suite of tests/labN and its points."""
+
+    suite: str
+    title: str
+    points: float
+
+
+@dataclass(frozen=True)
 class LabRules:
     """What lab N is graded on."""
 
@@ -43,6 +53,11 @@ class LabRules:
     work_target_ratio: float | None
     ymm_min: int
     intrinsics: bool
+    milestones: tuple[Milestone, ...] = ()
+    removes: tuple[str, ...] = ()  # starter files the lesson deletes: never filled in
+
+    def milestone_list(self) -> list[tuple[str, str, float]]:
+        return [(m.suite, m.title, m.points) for m in self.milestones]
 
     @property
     def max_score(self) -> float:
@@ -118,12 +133,23 @@ def load_rules(path: Path = TOLERANCES) -> Rules:
             metric = lab.get("work_metric")
             if metric is not None and metric not in WORK_METRICS:
                 raise ValueError(f"[labs.{key}] work_metric {metric!r} is unknown")
+            milestones = tuple(Milestone(str(m["suite"]), str(m.get("title", m["suite"])),
+                                         float(m["points"]))
+                               for m in lab.get("milestones", []))
+            lab_points = {**points, **{k: float(v) for k, v in lab.get("points", {}).items()}}
+            if milestones:
+                total = sum(m.points for m in milestones)
+                if abs(lab_points.get("milestones", total) - total) > 1e-9:
+                    raise ValueError(f"[labs.{key}] points.milestones is "
+                                     f"{lab_points['milestones']:g}, its milestones add up to "
+                                     f"{total:g}")
+                lab_points["milestones"] = total
             labs[number] = LabRules(
                 lab=number, lesson=str(lab.get("lesson", "")), tiers=chosen,
-                points={**points, **{k: float(v) for k, v in lab.get("points", {}).items()}},
-                speed_target=lab.get("speed_target"), work_metric=metric,
+                points=lab_points, speed_target=lab.get("speed_target"), work_metric=metric,
                 work_target_ratio=lab.get("work_target_ratio"),
-                ymm_min=int(lab.get("ymm_min", 32)), intrinsics=bool(lab.get("intrinsics")))
+                ymm_min=int(lab.get("ymm_min", 32)), intrinsics=bool(lab.get("intrinsics")),
+                milestones=milestones, removes=tuple(str(f) for f in lab.get("removes", [])))
         timing = data["timing"]
         limits = data["limits"]
         scenes = data["scenes"]

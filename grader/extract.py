@@ -5,7 +5,9 @@ their number and size, and an entry with an absolute path, a `..` component, a l
 device makes the submission INVALID. Of what remains only the *.c and *.h files of the lab
 folder are kept: `labs/labN/` where the submission has one, else the shallowest folder with
 C files. A file named like a file of common/ is ignored (it would shadow it), and so is
-everything else (a Makefile, common/, tests/): the grader builds with its own copies.
+everything else (a Makefile, common/, tests/): the grader builds with its own copies. The
+lab folder's ANSWERS.md (the written questions) is kept beside the sources, as text for
+the instructor: it is never built.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ class Submission:
     problems: list[str] = field(default_factory=list)
     folder: str = ""
     digest: str = ""
+    answers: bytes | None = None  # the lab folder's ANSWERS.md, if any
 
 
 class Unsafe(Exception):
@@ -248,6 +251,9 @@ def load(entry: Path, lab: int, common_names: set[str]) -> Submission:
         if keep:
             sub.sources[path.name] = entries[name]
             digest.update(path.name.encode() + b"\0" + entries[name] + b"\0")
+        elif str(path.parent) == folder and path.name == "ANSWERS.md":
+            sub.answers = entries[name]  # new answers grade again on a resumed batch
+            digest.update(b"ANSWERS.md\0" + entries[name] + b"\0")
         else:
             sub.ignored.append(name)
     if not sub.sources:  # every C file is named like one of common/'s: nothing to grade

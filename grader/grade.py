@@ -28,9 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from grader import __version__, build, files, imageio, measure, refs, score, static, unittests
+from grader import __version__, answers, build, files, imageio, marchcalls, measure, refs, score
+from grader import static, unittests
 from grader.compare import compare, write_diff_images
-from grader.config import LabRules, Layout, Rules, common_names
+from grader.config import STATIC_METRICS, LabRules, Layout, Rules, common_names
 from grader.extract import Submission
 from grader.sandbox import Limits, Result, Sandbox
 from grader.scenes import Scene, hidden_scenes, public_scenes, seeds
@@ -213,7 +214,7 @@ class Session:
     def _prepare_work(self) -> None:
         metric = self.lab_rules.work_metric
         assert self.trusted is not None
-        if metric is None or metric == "ymm":
+        if metric is None or metric in STATIC_METRICS:
             return
         for scene in self.timing_scenes:
             self._starter_work[scene.key] = self._trusted_work(self.trusted.starter.count,
@@ -287,6 +288,7 @@ class Session:
             report["messages"].append(
                 f"ignored: {shown} (the grader takes only the *.c and *.h of the lab folder, "
                 f"{sub.folder or '.'}, and uses its own Makefile, common/ and tests/)")
+        report["answers"] = answers.summary(sub.answers, self._answers_template())
         failure = self._grade_steps(sub, out_dir, report)
         self._score(report, failure)
         report["elapsed_s"] = round(time.monotonic() - started, 2)
@@ -325,6 +327,8 @@ class Session:
                 return "INVALID"
             if self.lab_rules.work_metric == "ymm":
                 report["work"] = self._ymm(disassembly, dirs)
+            elif self.lab_rules.work_metric == "calls":
+                report["work"] = self._calls(disassembly)
             failure = self._correctness(report, binary, tree, dirs["run"], out_dir)
             if failure is not None or not self._all_correct(report):
                 return failure or "INCORRECT"
@@ -334,8 +338,11 @@ class Session:
             return self._speed(report, binary, dirs)
 
     def _fill_from_starter(self, sub: Submission, messages: list[str]) -> None:
-        """Starter files the submission lacks are taken from the starter, with a note."""
-        missing = {k: v for k, v in self._starter_sources.items() if k not in sub.sources}
+        """Starter files the submission lacks are taken from the starter, with a note; not
+        those the lesson removes (`removes` in tolerances.toml: lab 2 folds vec.c and sdf.c
+        into headers, and a copy of them would define everything twice)."""
+        missing = {k: v for k, v in self._starter_sources.items()
+                   if k not in sub.sources and k not in self.lab_rules.removes}
         if missing:
             sub.sources = {**sub.sources, **missing}
             messages.append("not in the submission, taken from the starter: "
@@ -349,6 +356,20 @@ class Session:
         top = sorted(counts.items(), key=lambda kv: -kv[1])[:6]
         return {"metric": "ymm", "count": total, "starter_count": base, "needed": need,
                 "functions": dict(top), "fraction": 1.0 if total >= need else 0.0}
+
+    def _calls(self, disassembly: str) -> dict[str, Any]:
+        """Lab 2's check: the calls left in the march (grader/marchcalls.py)."""
+        left = marchcalls.calls_in_march(disassembly,
+                                         static.common_functions(self.layout.root / "common"))
+        return {"metric": "calls", "count": len(left), "calls": left[:10],
+                "fraction": 0.0 if left else 1.0}
+
+    def _answers_template(self) -> Path | None:
+        """The lab's questions: the pristine starter's ANSWERS.md, else the lab folder's."""
+        for folder in (self.layout.starter_dir(self.lab), self.layout.student_dir(self.lab)):
+            if folder is not None and (folder / answers.FILE).is_file():
+                return folder / answers.FILE
+        return None
 
     def _count_starter_ymm(self, dirs: dict[str, Path]) -> tuple[set[str], int]:
         """common/'s function names and the starter's ymm count, kept once objdump has read
@@ -387,11 +408,15 @@ class Session:
                 messages.append(f"unit test failed: {failed}")
             for failed in tests.lesson_failed[:10]:
                 messages.append(f"lab test failed: {failed}")
-            if tests.lesson_failed:
+            if tests.lesson_failed and self.lab_rules.milestones:
+                messages.append(f"the lab's own tests (tests/lab{self.lab}) are its milestones: "
+                                "each suite earns its points when all of it passes")
+            elif tests.lesson_failed:
                 messages.append(f"the lab's own tests (tests/lab{self.lab}) check the lesson: "
                                 "no speed or work points until they pass")
         report["unit_tests"] = tests.as_dict()
         report["unit_tests"]["passed_names"] = tests.passed
+        report["unit_tests"]["lesson_passed_names"] = tests.lesson_passed
         return worst
 
     def _all_correct(self, report: dict[str, Any]) -> bool:
@@ -466,7 +491,7 @@ class Session:
     def _work(self, report: dict[str, Any], binary: build.Binary, run_dir: Path
               ) -> str | None:
         metric = self.lab_rules.work_metric
-        if metric is None or metric == "ymm":
+        if metric is None or metric in STATIC_METRICS:
             return None
         ratios = []
         per_scene: dict[str, Any] = {}
@@ -520,7 +545,8 @@ class Session:
         renders = {"student": binary.render, "starter": starter}
         if solution is not None:
             renders["solution"] = solution
-        gated = bool((report["unit_tests"].get("lesson") or {}).get("failed"))
+        gated = bool((report["unit_tests"].get("lesson") or {}).get("failed")) and (
+            not self.lab_rules.milestones)  # a lab's milestones earn points, gate nothing
         try:
             with measure.exclusive():
                 for scene in self.timing_scenes:
@@ -584,8 +610,15 @@ class Session:
             work_frac = 1.0
         if failure is not None:
             speed_frac = work_frac = None
+        milestones = None
+        if self.lab_rules.milestones:
+            milestones = score.milestone_results(
+                self.lab_rules.milestone_list(), list(tests.get("lesson_passed_names", [])),
+                list(lesson.get("failed", [])))
+            report["milestones"] = milestones
         points = score.combine(maximum, parts, speed_frac, work_frac,
-                               gate=not lesson.get("failed"))
+                               gate=bool(milestones) or not lesson.get("failed"),
+                               milestones=milestones)
         report["checks"] = {"pictures": list(pictures), "unit_tests": list(unit),
                             "lab_tests": list(lesson_part)}
         report["points"] = asdict(points)

@@ -143,7 +143,10 @@ def results(rep: dict[str, Any], elapsed: float) -> dict[str, Any]:
         tests.append(_test(f"Unit tests ({unit[0]}/{unit[1]})", share * unit[0] / unit[1],
                            share, not failed, "\n".join(failed[:20]) or "all passed"))
     lab = checks.get("lab_tests", [0, 0])
-    if lab[1]:
+    for m in rep.get("milestones") or []:  # a lab in milestones: its tests earn points
+        tests.append(_test(f"Milestone {m['suite']}: {m['title']}", m["earned"], m["points"],
+                           bool(m["earned"]), "\n".join(m["failed"][:20]) or "all passed"))
+    if lab[1] and not rep.get("milestones"):
         failed = rep["unit_tests"].get("lesson", {}).get("failed", [])
         tests.append(_test(f"Lab tests ({lab[0]}/{lab[1]}): they gate speed and work", 0, 0,
                            not failed, "\n".join(failed[:20]) or "all passed"))

@@ -4,7 +4,8 @@ It holds the checkout's files (those git tracks, or all but build outputs) minus
 solutions/ (all of it), labs/labM, tests/labM and slides/decks/labM.md for M > N,
 grader/hidden.toml (the hidden scenes' seeds), grader/tests/ and .ci/. It adds labs/labN
 when the checkout has none (stage N-1's solution, which is what the starter is),
-grader/starter/labN/ (a pristine copy of the starter: the speed baseline of `make grade`),
+grader/starter/labN/ (a pristine copy of the starter: the speed baseline of `make grade`,
+with the lab's written questions, ANSWERS.md, which labs/labN holds for the student too),
 the paper scenes the grade uses (scenes/paper/), and grader/refs/ with the reference
 pictures of the public scenes at the grading size, rendered by solution 1. The grader runs
 there unchanged: it takes references from grader/refs/ and speed and work targets from
@@ -20,7 +21,7 @@ import tarfile
 import tempfile
 from pathlib import Path
 
-from grader import build, refs
+from grader import answers, build, refs
 from grader.config import PACKAGE, Layout, Rules
 from grader.scenes import copy_paper_scenes, public_scenes
 
@@ -81,6 +82,9 @@ def stage(layout: Layout, rules: Rules, lab: int, dest: Path,
     pristine.mkdir(parents=True)
     for path in build.read_sources(starter):
         shutil.copy2(starter / path, pristine / path)
+    questions = layout.student_dir(lab) / answers.FILE
+    if questions.is_file():
+        shutil.copy2(questions, pristine / answers.FILE)
     if not (dest / "labs" / f"lab{lab}").is_dir():
         shutil.copytree(pristine, dest / "labs" / f"lab{lab}")
     chosen = public_scenes(layout, rules, scenes, size=size)

@@ -10,7 +10,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from grader import imageio
+from grader import answers, imageio
 
 STATUS_STYLE = {"OK": "bold green", "SLOW": "bold yellow", "INCORRECT": "bold red",
                 "BUILD_FAIL": "bold red", "CRASH": "bold red", "TIMEOUT": "bold red",
@@ -70,8 +70,15 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
     lab = (f"; lab tests {lesson[0]}/{lesson[1]}" + (" (they gate speed and work)"
                                                     if lesson[0] < lesson[1] else "")
            if lesson[1] else "")
+    if report.get("milestones"):
+        lab = f"; lab tests {lesson[0]}/{lesson[1]}" if lesson[1] else ""
     lines.append(f"correctness: pictures {pictures[0]}/{pictures[1]}{tests} -> "
                  f"{points.get('correctness', 0):.1f}/{maximum['correctness']:g}{lab}")
+    for m in report.get("milestones") or []:
+        state = "passed" if m["earned"] else (
+            f"{len(m['failed'])} failed" if m["passed"] else "not run")
+        lines.append(f"milestone {m['suite']} ({m['title']}): {state} -> "
+                     f"{float(m['earned']):.1f}/{float(m['points']):g}")
     speed = report.get("speed") or {}
     if maximum.get("speed"):
         if "geomean_speedup" in speed:
@@ -87,12 +94,21 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
             lines.append(f"work: {work['count']} 256-bit instructions in the lab's functions "
                          f"(need {work['needed']}) -> {points.get('work', 0):.1f}/"
                          f"{maximum['work']:g}")
+        elif work.get("metric") == "calls":
+            left = f": {work['calls'][0]}" + (" ..." if work["count"] > 1 else "") \
+                if work["count"] else ""
+            lines.append(f"work: {work['count']} call{'s' if work['count'] != 1 else ''} left "
+                         f"in the march (need 0){left} -> {points.get('work', 0):.1f}/"
+                         f"{maximum['work']:g}")
         elif "ratio" in work:
             lines.append(f"work: {work['metric']} student/starter {_num(work['ratio'], '.3f')},"
                          f" target {work['target_ratio']:.3f} (from the {work['target_from']}) "
                          f"-> {points.get('work', 0):.1f}/{maximum['work']:g}")
         else:
             lines.append(f"work: not measured -> 0/{maximum['work']:g}")
+    said = answers.line(report.get("answers"))
+    if said:
+        lines.append(said)
     return lines
 
 

@@ -10,9 +10,12 @@ points = correctness + speed + work, each out of the lab's maximum:
 - work = W * clamp((1 - R) / (1 - R_t), 0, 1), R the geometric mean over scenes of
   student metric / starter metric (per step), R_t = 1 - f * (1 - reference ratio); when the
   reference does not move the metric, full marks unless it grows by more than the slack;
-  a lab with a static work check (ymm) gets W or 0.
-Correctness gates the rest: speed and work count only when every check passed, and when
-the lab's own tests (tests/labN, the lesson's deliverables) passed.
+  a lab with a static work check (ymm, calls) gets W or 0;
+- milestones (a lab that has them): each milestone's points when every test of its suite of
+  tests/labN passed.
+Correctness gates speed and work: they count only when every check passed, and, in a lab
+without milestones, when the lab's own tests (tests/labN, the lesson's deliverables) passed.
+In a lab with milestones those tests earn the milestones' points instead of gating.
 """
 
 from __future__ import annotations
@@ -75,10 +78,29 @@ class Points:
     correctness: float
     speed: float
     work: float
+    milestones: float = 0.0
 
     @property
     def total(self) -> float:
-        return self.correctness + self.speed + self.work
+        return self.correctness + self.speed + self.work + self.milestones
+
+
+def milestone_results(milestones: list[tuple[str, str, float]], passed: list[str],
+                      failed: list[str]) -> list[dict[str, object]]:
+    """Each milestone (suite, title, points) against the lab tests' results, the names
+    'suite::test' (a failure with its message after ': '): its points when the suite ran
+    and every test of it passed, else none. A lab test program that did not build runs no
+    suite, so every milestone fails."""
+    out = []
+    for suite, title, points in milestones:
+        ran = [n for n in passed if n.split("::")[0] == suite]
+        bad = [n for n in failed if n.split("::")[0] == suite]
+        ok = bool(ran) and not bad
+        if not ran and not bad:
+            bad = [f"{suite}: no test of this suite ran"]
+        out.append({"suite": suite, "title": title, "points": points,
+                    "earned": points if ok else 0.0, "passed": len(ran), "failed": bad})
+    return out
 
 
 def correctness_fraction(parts: list[tuple[int, int]]) -> float:
@@ -88,24 +110,30 @@ def correctness_fraction(parts: list[tuple[int, int]]) -> float:
 
 
 def combine(maximum: dict[str, float], parts: list[tuple[int, int]],
-            speed_frac: float | None, work_frac: float | None, gate: bool = True) -> Points:
-    """Points out of `maximum` (keys correctness, speed, work); None fractions earn 0.
+            speed_frac: float | None, work_frac: float | None, gate: bool = True,
+            milestones: list[dict[str, object]] | None = None) -> Points:
+    """Points out of `maximum` (keys correctness, speed, work, and milestones in a lab that
+    has them); None fractions earn 0.
 
     parts: (passed, total) of the pictures and of the unit tests. Speed and work count only
     when every check of every part passed and `gate` (the lab's own tests passed) holds.
+    milestones: milestone_results(); each earns its own points, whatever the rest did.
     """
     correct = gate and any(total for _, total in parts) and all(p == t for p, t in parts)
     c = maximum["correctness"] * correctness_fraction(parts)
     s = maximum["speed"] * (speed_frac or 0.0) if correct else 0.0
     w = maximum["work"] * (work_frac or 0.0) if correct else 0.0
-    return Points(round(c, 6), round(s, 6), round(w, 6))
+    m = sum(float(r["earned"]) for r in milestones or [])  # type: ignore[arg-type]
+    return Points(round(c, 6), round(s, 6), round(w, 6), round(m, 6))
 
 
 def status(failure: str | None, points: Points, maximum: dict[str, float]) -> str:
-    """OK when every point was earned; SLOW when correct but short of a target."""
+    """OK when every point was earned; SLOW when correct but short of a target or of a
+    milestone."""
     if failure is not None:
         if failure not in STATUSES:
             raise ValueError(f"unknown status {failure}")
         return failure
-    short = (points.speed < maximum["speed"] - _EPS) or (points.work < maximum["work"] - _EPS)
+    short = (points.speed < maximum["speed"] - _EPS) or (points.work < maximum["work"] - _EPS) \
+        or (points.milestones < maximum.get("milestones", 0.0) - _EPS)
     return "SLOW" if short else "OK"

@@ -127,21 +127,19 @@ def test_lab6_check_finds_no_vectors_in_its_starting_point() -> None:
     assert ymm_instructions(BUILD / "solution5" / "render") == 0
 
 
-def test_lab_readmes_quote_the_grading_targets_of_tolerances_toml() -> None:
-    """Each lab README names the handout targets; they must be the ones the grader uses."""
-    import tomllib
+def test_the_files_a_lesson_deletes_are_the_ones_the_grader_does_not_fill_in() -> None:
+    """The grader gives a submission the starter's copy of a file it lacks, except the
+    files its lab's `removes` names: exactly those the reference solution deletes."""
+    from grader.config import load_rules
 
-    labs = tomllib.loads((REPO / "grader" / "tolerances.toml").read_text())["labs"]
-    checked = 0
-    for n, rules in labs.items():
-        readme = (REPO / "labs" / f"lab{n}" / "README.md").read_text()
-        for key in ("speed_target", "work_target_ratio"):
-            quoted = re.findall(rf"`{key} = ([0-9.]+)`", readme)
-            if key in rules:
-                assert quoted, f"labs/lab{n}/README.md does not quote {key}"
-            for value in quoted:
-                assert float(value) == rules[key], (
-                    f"labs/lab{n}/README.md says {key} = {value}, "
-                    f"grader/tolerances.toml has {rules[key]}")
-                checked += 1
-    assert checked >= 5
+    rules = load_rules()
+    for n in sorted(rules.labs):
+        starter = REPO / "labs" / f"lab{n}"
+        solution = REPO / "solutions" / f"lab{n}"
+        if n == 1 or not starter.is_dir() or not solution.is_dir():
+            continue
+        deleted = {p.name for p in starter.glob("*.[ch]")} - {
+            p.name for p in solution.glob("*.[ch]")}
+        assert set(rules.lab(n).removes) == deleted, (
+            f"lab {n}'s solution deletes {sorted(deleted)}; [labs.{n}] removes "
+            f"{list(rules.lab(n).removes)}")

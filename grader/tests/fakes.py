@@ -6,8 +6,9 @@ make_layout() gives a checkout in which lab N has a starter and a reference solu
 - with GRADER_TEST_LAB=N set and solutions/labN and a starter (labs/labN, or
   solutions/lab(N-1)) present in this checkout, the checkout itself, lab N;
 - otherwise a synthetic lab N built in a copy of this checkout's harness: its reference
-  solution is solution 1, its starter is solution 1 rendering every picture three times (the
-  same picture, three times the time), so the reference speedup is about 3.
+  solution is solution 2 (whose march has no calls left, lab 2's work check), its starter is
+  solution 2 rendering every picture three times (the same picture, three times the time),
+  so the reference speedup is about 3; solution 1 is the baseline.
 make_submissions() writes one folder per kind below from the lab's starter or solution files,
 changed by patches that work on any stage's sources (they wrap render()).
 """
@@ -28,6 +29,7 @@ if str(REPO) not in sys.path:
 from grader.grade import Settings  # noqa: E402
 
 SYNTHETIC_LAB = 2
+SYNTHETIC_BASE = 2  # the stage the synthetic lab's solution and starter are made of
 
 RENDER_DEF = re.compile(r"^void\s+render\s*\(\s*const\s+scene\s*\*\s*\w+\s*,\s*const\s+camera"
                         r"\s*\*\s*\w+\s*,\s*framebuffer\s*\*\s*\w+\s*\)", re.M)
@@ -102,16 +104,30 @@ def make_layout(dest: Path) -> FakeLab:
                     ignore=shutil.ignore_patterns("__pycache__", "tests"))
     shutil.copytree(REPO / "solutions" / "lab1", dest / "solutions" / "lab1",
                     dirs_exist_ok=True)
-    shutil.copytree(REPO / "solutions" / "lab1", dest / "solutions" / f"lab{lab}",
-                    dirs_exist_ok=True)
-    starter = wrap_render(sources(REPO / "solutions" / "lab1"),
+    base = REPO / "solutions" / f"lab{SYNTHETIC_BASE}"
+    shutil.copytree(base, dest / "solutions" / f"lab{lab}", dirs_exist_ok=True)
+    starter = wrap_render(sources(base),
                           before="    render_inner(s, cam, fb); /* TODO(lab2): once */\n"
                                  "    render_inner(s, cam, fb);\n")
     folder = dest / "labs" / f"lab{lab}"
     folder.mkdir(parents=True, exist_ok=True)
     for name, text in starter.items():
         (folder / name).write_text(text)
+    questions = REPO / "labs" / f"lab{lab}" / "ANSWERS.md"
+    if questions.is_file():
+        shutil.copy2(questions, folder / "ANSWERS.md")
     return FakeLab(dest, lab, True)
+
+
+ANSWER = "The starter calls through a pointer; mine calls nothing (fake answer)."
+
+
+def answered(fake: FakeLab) -> str | None:
+    """The lab's ANSWERS.md with its first question answered, or None without questions."""
+    questions = fake.starter / "ANSWERS.md"
+    if not questions.is_file():
+        return None
+    return questions.read_text().replace("\n(your answer)\n", f"\n{ANSWER}\n", 1)
 
 
 RUN_TIMEOUT = 5.0  # seconds: the endless loop must end within this
@@ -194,6 +210,7 @@ def make_submissions(fake: FakeLab, dest: Path, secrets: list[str] | None = None
     prelude, code = snoop_code(secrets or [], targets or [], scratch or [])
     subs["snooper"] = wrap_render(solution, before=code, prelude=prelude)
     written: dict[str, Path] = {}
+    answers = answered(fake)
     for name, files in subs.items():
         if only is not None and name not in only:
             continue
@@ -201,6 +218,8 @@ def make_submissions(fake: FakeLab, dest: Path, secrets: list[str] | None = None
         folder.mkdir(parents=True, exist_ok=True)
         for file, text in files.items():
             (folder / file).write_text(text)
+        if name == "correct" and answers is not None:
+            (folder / "ANSWERS.md").write_text(answers)
         written[name] = folder
     if only is not None and "edits_common" not in only:
         return written

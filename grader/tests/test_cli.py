@@ -153,3 +153,29 @@ def test_grade_refuses_a_scene_whose_baseline_float_cannot_hold(
     code = main(["refs", "--scenes", "near", *options])
     text = capsys.readouterr().out
     assert code == 0 and "refused" not in text and "reference pictures ready" in text
+
+
+def test_lab2_is_graded_on_the_calls_left_in_the_march(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Lab 2's work check on real submissions: the starter keeps its indirect call and
+    earns no work points, the reference leaves none and earns them all; both hand in the
+    lab's questions unanswered."""
+    if not (fakes.REPO / "labs" / "lab2").is_dir():
+        pytest.skip("no labs/lab2 in this checkout")
+    got = {}
+    for name, folder in (("starter", fakes.REPO / "labs" / "lab2"),
+                         ("reference", fakes.REPO / "solutions" / "lab2")):
+        out = tmp_path / name
+        code = main(["grade", "--lab", "2", "--submission", str(folder), "--out", str(out),
+                     "--no-hidden", "--no-unit-tests", "--size", "96x54", "--count-size",
+                     "48x27", "--scenes", "mixed_10", "--timing-scenes", "mixed_10",
+                     "--rounds", "1", "--reruns", "0", "--warmup", "0"])
+        got[name] = (code, json.loads((out / "report.json").read_text()),
+                     capsys.readouterr().out)
+    code, rep, text = got["starter"]
+    assert code == 0 and rep["work"]["count"] == 1 and rep["points"]["work"] == 0.0
+    assert "call   *" in rep["work"]["calls"][0] and "1 call left in the march" in text
+    assert "answers: 0/" in text
+    code, rep, text = got["reference"]
+    assert code == 0 and rep["work"]["count"] == 0
+    assert rep["points"]["work"] == rep["max_points"]["work"] > 0

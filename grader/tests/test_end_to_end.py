@@ -30,6 +30,20 @@ def test_correct_submission_is_ok_with_full_marks(graded: dict[str, Any], name: 
     assert float(row["score"]) == float(row["max_score"]) == 100.0
 
 
+def test_the_written_answers_are_counted_and_collected_for_the_instructor(
+        graded: dict[str, Any]) -> None:
+    import fakes
+    rep = graded["reports"]["correct"]["answers"]
+    if not rep.get("questions"):
+        pytest.skip("this lab has no ANSWERS.md")
+    assert rep["present"] and rep["answered"] == 1 and fakes.ANSWER in rep["text"]
+    assert graded["rows"]["correct"]["answers"] == f"1/{rep['questions']}"
+    assert graded["rows"]["starter"]["answers"] == "none"
+    collected = (graded["out"] / "answers.md").read_text()
+    assert "**correct**" in collected and fakes.ANSWER in collected
+    assert "No ANSWERS.md: " in collected and "starter" in collected
+
+
 def test_untouched_starter_is_slow(graded: dict[str, Any]) -> None:
     rep = graded["reports"]["starter"]
     assert rep["status"] == "SLOW"

@@ -31,6 +31,8 @@ def test_handout_contents_and_grading_in_it(fake_lab: fakes.FakeLab, tmp_path: P
     assert not any(n.startswith(f"labs/lab{lab + 1}") for n in rel)
     assert "grader/refs/manifest.json" in rel and f"labs/lab{lab}/render.c" in rel
     assert f"grader/starter/lab{lab}/render.c" in rel and "grader/tolerances.toml" in rel
+    if (fake_lab.root / "labs" / f"lab{lab}" / "ANSWERS.md").is_file():  # the questions
+        assert {f"labs/lab{lab}/ANSWERS.md", f"grader/starter/lab{lab}/ANSWERS.md"} <= rel
 
     root = tmp_path / "x" / top
     sub = fakes.make_submissions(fake_lab, tmp_path / "subs", only={"correct"})["correct"]

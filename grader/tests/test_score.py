@@ -113,3 +113,44 @@ def test_the_lab_tests_gate_speed_and_work() -> None:
     points = score.combine(POINTS, [(3, 3), (57, 57)], 1.0, 1.0, gate=False)
     assert (points.correctness, points.speed, points.work) == (40.0, 0.0, 0.0)
     assert score.status(None, points, POINTS) == "SLOW"
+
+
+MILESTONES = [("lab6_layout", "layout", 10.0), ("lab6_search", "search", 10.0),
+              ("lab6_lanes", "lanes", 10.0)]
+LAB6 = {"correctness": 30.0, "speed": 30.0, "work": 10.0, "milestones": 30.0}
+
+
+def test_a_milestone_earns_its_points_when_its_whole_suite_passes() -> None:
+    results = score.milestone_results(
+        MILESTONES, ["lab6_layout::a", "lab6_layout::b", "lab6_search::c"],
+        ["lab6_search::d: 3 bound tests per step", "lab6_lanes::e: ties"])
+    assert [r["earned"] for r in results] == [10.0, 0.0, 0.0]
+    assert results[1]["failed"] == ["lab6_search::d: 3 bound tests per step"]
+    points = score.combine(LAB6, [(6, 6), (59, 59)], 1.0, 1.0, milestones=results)
+    assert (points.correctness, points.milestones, points.speed, points.work,
+            points.total) == (30.0, 10.0, 30.0, 10.0, 80.0)
+    assert score.status(None, points, LAB6) == "SLOW"
+
+
+def test_lab_tests_that_do_not_build_fail_every_milestone() -> None:
+    results = score.milestone_results(MILESTONES, [], ["the lab's tests did not build: x"])
+    assert [r["earned"] for r in results] == [0.0, 0.0, 0.0]
+    assert all("no test of this suite ran" in r["failed"][0] for r in results)
+    points = score.combine(LAB6, [(6, 6), (59, 59)], 0.0, 0.0, milestones=results)
+    assert points.total == 30.0 and score.status(None, points, LAB6) == "SLOW"
+
+
+def test_every_milestone_and_target_is_ok() -> None:
+    results = score.milestone_results(MILESTONES, ["lab6_layout::a", "lab6_search::b",
+                                                   "lab6_lanes::c"], [])
+    points = score.combine(LAB6, [(6, 6)], 1.0, 1.0, milestones=results)
+    assert points.total == 100.0 and score.status(None, points, LAB6) == "OK"
+
+
+def test_the_tolerance_file_s_milestones_add_up() -> None:
+    from grader.config import load_rules
+
+    for lab in load_rules().labs.values():
+        if lab.milestones:
+            assert lab.points["milestones"] == sum(m.points for m in lab.milestones)
+        assert lab.max_score == 100.0, f"lab {lab.lab}: {lab.points}"
