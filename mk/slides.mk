@@ -1,32 +1,30 @@
 # mk/slides.mk: the lecture slides. Included by the Makefile, whose variables it uses.
 #
-#   make slides          build/slides/*.html, one Marp deck per lab and one on the method
-#                        (index.html lists them); installs Marp with npm ci when needed
+#   make slides          build/slides/*.html: each lab's deck in two versions, the lecture
+#                        (labN-lecture.html, before the lab: no solution code) and the
+#                        review (labN-review.html, after the deadline), and the deck on the
+#                        method (index.html lists them); installs Marp with npm ci when needed
 #   make slides-check    opens every deck in headless Chromium (installed with apt-get when
 #                        missing), checks each slide, screenshots into build/slides/shots/
 #   make slides-test     the tests of the slide generator (pytest; no node, no browser)
 #   make slides-clean    removes build/slides
 #
-# Variables: SLIDES_NUMBERS=auto|bench|measure (auto: build/bench/results.csv when it is
-# newer than the sources, else measured here), SLIDES_SCENE, SLIDES_SIZE (of the measured
-# numbers), SLIDES_PICTURE (size of the pictures), SLIDES_ROUNDS (timed rounds),
-# SLIDES_CPU (core of the timed runs, 'none' to not pin), SLIDES_SHOTS (screenshots per
-# deck, 0 for every slide), CHROMIUM (the browser).
+# Variables: SLIDES_TABLE (the measured table the numbers come from; default the one the
+# READMEs quote, docs/measured/QUOTED), SLIDES_SCENE and SLIDES_PICTURE (the pictures' scene
+# and size), SLIDES_SHOTS (screenshots per deck, 0 for every slide), CHROMIUM (the browser).
 
 SLIDES_OUT := $(BUILD)/slides
-SLIDES_NUMBERS ?= auto
+SLIDES_TABLE ?=
 SLIDES_SCENE ?= scenes/mixed_50.json
-SLIDES_SIZE ?= 240x135
 SLIDES_PICTURE ?= 480x270
-SLIDES_ROUNDS ?= 5
-SLIDES_CPU ?=
 SLIDES_SHOTS ?= 3
 CHROMIUM ?= chromium
 
 SLIDES_PY = $(VENV)/bin/python
 SLIDES_NPM_STAMP := slides/node_modules/.npm-ci
 SLIDES_MARP := slides/node_modules/.bin/marp
-SLIDES_DECKS := $(basename $(notdir $(wildcard slides/decks/*.md)))
+# the decks deck.py writes, one or two per source (build/slides/md/*.md), once it has run
+slides_decks = $(basename $(notdir $(wildcard $(SLIDES_OUT)/md/*.md)))
 
 # The stages with a solution, and those this machine can run (stage 6 needs AVX2).
 SLIDES_STAGES := $(SOLUTION_STAGES)
@@ -54,40 +52,39 @@ $(SLIDES_NPM_STAMP): slides/package.json slides/package-lock.json
 
 slides-install: $(SLIDES_NPM_STAMP)
 
-# The timed and the counting build of every stage this machine can run.
+# The build of every stage this machine can run, for the pictures.
 slides-renderers:
 	@$(if $(filter-out $(SLIDES_RUN),$(SLIDES_STAGES)),echo "slides: stages \
-	$(filter-out $(SLIDES_RUN),$(SLIDES_STAGES)) need AVX2 and FMA: not run here")
+	$(filter-out $(SLIDES_RUN),$(SLIDES_STAGES)) need AVX2 and FMA: not rendered here")
 	@set -e; for n in $(SLIDES_RUN); do \
 	  $(MAKE) --no-print-directory solution$$n COUNT=0 DEBUG=0 PRECISION=float \
-	    BUILD=$(BUILD) >/dev/null; \
-	  $(MAKE) --no-print-directory solution$$n COUNT=1 DEBUG=0 PRECISION=float \
 	    BUILD=$(BUILD) >/dev/null; done
 
 slides: $(SLIDES_NPM_STAMP) venv slides-renderers
 	@$(SLIDES_PY) slides/measure.py --out $(SLIDES_OUT) --build $(BUILD) \
-		--stages "$(SLIDES_RUN)" --all-stages "$(SLIDES_STAGES)" --numbers $(SLIDES_NUMBERS) \
-		--scene $(SLIDES_SCENE) --size $(SLIDES_SIZE) --picture-size $(SLIDES_PICTURE) \
-		--rounds $(SLIDES_ROUNDS) $(if $(SLIDES_CPU),--cpu $(SLIDES_CPU))
+		--stages "$(SLIDES_RUN)" --all-stages "$(SLIDES_STAGES)" --scene $(SLIDES_SCENE) \
+		--picture-size $(SLIDES_PICTURE) $(if $(SLIDES_TABLE),--table $(SLIDES_TABLE))
 	@$(SLIDES_PY) slides/deck.py --out $(SLIDES_OUT)/md \
 		--metrics $(SLIDES_OUT)/data/metrics.json --index $(SLIDES_OUT)/index.html
-	@stale=; for d in $(SLIDES_DECKS); do \
-	  h=$(SLIDES_OUT)/$$d.html; m=$(SLIDES_OUT)/md/$$d.md; \
+	@# the list of decks is the shell's: make expands a recipe before deck.py writes them
+	@stale=; decks=; for m in $(SLIDES_OUT)/md/*.md; do \
+	  d=$$(basename $$m .md); h=$(SLIDES_OUT)/$$d.html; decks="$$decks $$h"; \
 	  for dep in $$m slides/theme/lab.css slides/marp.config.mjs; do \
 	    [ $$h -nt $$dep ] || stale=yes; done; done; \
+	for h in $(SLIDES_OUT)/*.html; do case " $$decks $(SLIDES_OUT)/index.html " in \
+	  *" $$h "*) ;; *) rm -f $$h;; esac; done; \
 	if [ -n "$$stale" ]; then \
 	  $(SLIDES_MARP) --no-stdin -c slides/marp.config.mjs --theme-set slides/theme/lab.css \
 	    --input-dir $(SLIDES_OUT)/md -o $(SLIDES_OUT) >$(SLIDES_OUT)/marp.log 2>&1 \
-	    || { cat $(SLIDES_OUT)/marp.log; exit 1; }; rm -f $(SLIDES_OUT)/marp.log; fi
-	@echo "slides: $(foreach d,$(SLIDES_DECKS),$(SLIDES_OUT)/$(d).html) (index: \
-	$(SLIDES_OUT)/index.html)"
+	    || { cat $(SLIDES_OUT)/marp.log; exit 1; }; rm -f $(SLIDES_OUT)/marp.log; fi; \
+	echo "slides:$$decks (index: $(SLIDES_OUT)/index.html)"
 
 slides-check: slides
 	@$(call slides_need,$(CHROMIUM),chromium)
 	@rm -rf $(SLIDES_OUT)/shots
 	@node slides/check.mjs --out $(SLIDES_OUT)/shots --shots $(SLIDES_SHOTS) \
 		--chromium "$$(command -v $(CHROMIUM))" \
-		$(foreach d,$(SLIDES_DECKS),$(SLIDES_OUT)/$(d).html)
+		$(foreach d,$(slides_decks),$(SLIDES_OUT)/$(d).html)
 	@$(SLIDES_PY) slides/shots.py $(SLIDES_OUT)/shots/*.png
 
 slides-test: venv

@@ -3,22 +3,34 @@
 usage: python slides/deck.py --out build/slides/md [--metrics build/slides/data/metrics.json]
                              [DECK.md ...]
 
+Every source gives two decks: the lecture, before the lab (the idea, the starter, what to
+measure, the paper's effect), and the review, after the deadline (the solution's code and
+its measured effect): build/slides/md/NAME-lecture.md and NAME-review.md, or NAME.md alone
+when the two are the same. A slide holding the line `<!-- review -->` is in the review only,
+one holding `<!-- lecture -->` in the lecture only; every other slide is in both. The
+lecture of lab N (labN.md; intro.md comes before lab 1) may quote no code that the student
+of lab N writes: a {{code}} from solutions/labM, M >= N, must be lines of the starter
+labs/labN as well, a {{diff}} may not lead into such a solution, and {{effect}} is the
+review's; the build stops otherwise.
+
 A source is Marp markdown with placeholders in double braces. On a line of its own:
 
     {{code FILE NAME}}            the definition NAME in FILE (quote.py), as it is, in a
                                   fenced C block; a long one continues on further slides
     {{diff OLD NEW NAME}}         NAME in OLD and in NEW as a unified diff, both whole
-    {{effect N [KEY ...]}}        the measured numbers of stage N beside stage N-1
+    {{effect N [KEY ...]}}        the measured numbers of stage N beside stage N-1 (review)
+    {{starter N}}                 what lab N starts from: stage N-1's numbers, the counter
+                                  the lab is graded on, the paper's effect (lecture)
     {{ladder}}                    every stage's numbers in one table
     {{picture N}}                 stage N's picture beside its changes from stage N-1
     {{steps}}                     the baseline picture beside the step heat map
     {{figure NAME}}               a diagram drawn by figures.py
 
 and inside text: {{m KEY N}} (a metric of stage N), {{x KEY A B}} (stage A's KEY over stage
-B's, as a factor), {{tol KEY.PATH}} (a value of grader/tolerances.toml), {{lesson N}},
-{{tier NAME}} (the labs of a picture tier), {{scene}}, {{size}}, {{how}} (where the numbers
-come from), {{cpu}}; {{source}} on a line of its own makes the slide's footer say where its
-numbers come from.
+B's, as a factor), {{q KEY}} (a figure of the measured table, docs/measured/),
+{{tol KEY.PATH}} (a value of grader/tolerances.toml), {{lesson N}}, {{tier NAME}} (the labs
+of a picture tier), {{scene}}, {{size}}, {{how}} (where the numbers come from), {{cpu}};
+{{source}} on a line of its own makes the slide's footer say where its numbers come from.
 FILE paths are relative to the repository root. A placeholder that cannot be resolved stops
 the build: a slide never shows a stale or made-up value.
 """
@@ -87,6 +99,17 @@ class Context:
     tolerances: dict[str, Any]
     root: Path = ROOT
     quotes: list[dict[str, Any]] = field(default_factory=list)  # every quote made, for tests
+    version: str = "review"  # "lecture" (before the lab) or "review" (after the deadline)
+    lab: int | None = None   # the deck's lab (labN.md); the lecture hides its solution
+
+    def figure(self, key: str) -> str:
+        """A figure of the measured table (the text the READMEs quote)."""
+        figures = (self.metrics or {}).get("figures")
+        if figures is None:
+            raise DeckError("no measured table (slides/measure.py reads docs/measured/)")
+        if key not in figures:
+            raise DeckError(f"the measured table has no figure {key}")
+        return str(figures[key]["text"])
 
     def measured(self, key: str) -> dict[str, Any]:
         if not self.metrics:
@@ -266,14 +289,41 @@ def block_code(ctx: Context, slide: Slide, args: list[str]) -> str:
         raise DeckError("usage: {{code FILE NAME}}")
     path, name = args
     lines = quote.quote(ctx.root / path, name)
+    if ctx.version == "lecture" and not lecture_may_show(ctx, path, lines):
+        raise DeckError(f"{path} {name} is code that lab {ctx.lab} asks for: quote it on a "
+                        "review slide (<!-- review -->)")
     ctx.quotes.append({"kind": "code", "file": path, "name": name, "lines": lines})
     return code_slides(lines, "c", slide, prefixed=False)
+
+
+def solution_stage(path: str) -> int | None:
+    """N for a file of solutions/labN/, else None."""
+    m = re.fullmatch(r"solutions/lab(\d+)/[^/]+", path)
+    return int(m.group(1)) if m else None
+
+
+def lecture_may_show(ctx: Context, path: str, lines: list[str]) -> bool:
+    """Whether the lecture of ctx.lab may quote these lines of path: anything but a
+    solution at or past the lab, unless the lab's starter holds the very same lines."""
+    stage = solution_stage(path)
+    if ctx.lab is None or stage is None or stage < ctx.lab:
+        return True
+    starter = ctx.root / "labs" / f"lab{ctx.lab}" / Path(path).name
+    if not starter.is_file():
+        return False
+    text = starter.read_text(encoding="utf-8").split("\n")
+    return any(text[i:i + len(lines)] == lines for i in range(len(text) - len(lines) + 1))
 
 
 def block_diff(ctx: Context, slide: Slide, args: list[str]) -> str:
     if len(args) != 3:
         raise DeckError("usage: {{diff OLD NEW NAME}}")
     old_path, new_path, name = args
+    stage = solution_stage(new_path)
+    if ctx.version == "lecture" and ctx.lab is not None and stage is not None and (
+            stage >= ctx.lab):
+        raise DeckError(f"a diff into {new_path} shows what lab {ctx.lab} asks for: put it "
+                        "on a review slide (<!-- review -->)")
     old = quote.quote(ctx.root / old_path, name)
     new = quote.quote(ctx.root / new_path, name)
     lines = quote.diff_lines(old, new)
@@ -299,6 +349,9 @@ def block_effect(ctx: Context, slide: Slide, args: list[str]) -> str:
     if not args or any(a not in METRIC_NAMES for a in args[1:]):
         raise DeckError("usage: {{effect N [EXTRA_METRIC ...]}}")
     n = int(args[0])
+    if ctx.version == "lecture" and ctx.lab is not None and n >= ctx.lab:
+        raise DeckError(f"stage {n}'s measured effect is the review's: use {{{{starter "
+                        f"{n}}}}} in the lecture, or mark the slide <!-- review -->")
     keys = EFFECT_ROWS + tuple(args[1:])
     ladder = ctx.ladder()
     prev = ladder[ladder.index(n) - 1] if ladder.index(n) > 0 else None
@@ -333,6 +386,36 @@ def block_effect(ctx: Context, slide: Slide, args: list[str]) -> str:
                 f"{lab.get('ymm_min', 'some')} 256-bit instructions in its own functions.")
     return ("\n".join(rows) + note
             + not_measured(ctx, [s for s in (prev, n) if s is not None]))
+
+
+def block_starter(ctx: Context, slide: Slide, args: list[str]) -> str:
+    """What lab N starts from: stage N-1's numbers, per step too, the graded counter, and
+    the paper's effect of the step (the measured table's paper.xN)."""
+    if len(args) != 1:
+        raise DeckError("usage: {{starter N}}")
+    n = int(args[0])
+    ladder = ctx.ladder()
+    if n not in ladder or ladder.index(n) == 0:
+        raise DeckError(f"lab {n} has no starter stage in the ladder {ladder}")
+    prev = ladder[ladder.index(n) - 1]
+    lab = ctx.tolerances.get("labs", {}).get(str(n), {})
+    graded = WORK_METRIC_KEY.get(lab.get("work_metric", ""))
+    steps = ctx.value("steps", prev)
+    rows = [f"| | stage {prev}, your starter | per march step |", "| --- | ---: | ---: |"]
+    for key in EFFECT_ROWS:
+        v = ctx.value(key, prev)
+        per = "" if key in ("seconds", "steps") or v is None or not steps else \
+            fmt_count(v / steps)
+        name = f"**{METRIC_NAMES[key]}**" if key in ("seconds", graded) else METRIC_NAMES[key]
+        rows.append(f"| {name} | {fmt_metric(key, v)} | {per} |")
+    figures = (ctx.metrics or {}).get("figures", {})
+    paper = figures.get(f"paper.x{n}")
+    note = f"\n\nThe paper measured {paper['text']} for this step." if paper else ""
+    if graded:
+        note += f" Graded: the time, and `{lab['work_metric']}` (in bold)."
+    elif lab.get("work_metric"):
+        note += f" Graded: the time, and the `{lab['work_metric']}` check of the binary."
+    return "\n".join(rows) + note + not_measured(ctx, [prev])
 
 
 def block_ladder(ctx: Context, slide: Slide, args: list[str]) -> str:
@@ -420,8 +503,8 @@ def block_source(ctx: Context, slide: Slide, args: list[str]) -> str:
 
 
 BLOCKS = {"source": block_source, "code": block_code, "diff": block_diff, "effect": block_effect,
-          "ladder": block_ladder, "picture": block_picture, "steps": block_steps,
-          "figure": block_figure}
+          "starter": block_starter, "ladder": block_ladder, "picture": block_picture,
+          "steps": block_steps, "figure": block_figure}
 
 
 # --------------------------------------------------------------------------- inline
@@ -442,6 +525,8 @@ def inline(ctx: Context, words: list[str]) -> str:
     if head == "x" and len(args) == 3:
         a, b = ctx.value(args[0], int(args[1])), ctx.value(args[0], int(args[2]))
         return "n/a" if not a or not b else fmt_factor(a / b)
+    if head == "q" and len(args) == 1:
+        return ctx.figure(args[0])
     if head == "tol" and len(args) == 1:
         v = tol_value(ctx, args[0])
         if isinstance(v, float) and args[0].endswith("fraction"):
@@ -489,13 +574,39 @@ def split_slides(text: str) -> tuple[str, list[Slide]]:
     return front, slides
 
 
+VERSIONS = ("lecture", "review")
+VERSION_MARK = re.compile(r"^<!--\s*(lecture|review)\s*-->$")
+
+
+def slide_version(slide: Slide) -> str | None:
+    """The version a slide is marked for, or None for both."""
+    marks = {m.group(1) for line in slide.lines if (m := VERSION_MARK.match(line.strip()))}
+    if len(marks) > 1:
+        raise DeckError(f"slide {slide.heading!r} is marked both lecture and review")
+    return marks.pop() if marks else None
+
+
+def deck_lab(name: str) -> int | None:
+    """The lab of a deck: labN.md is lab N, intro.md comes before lab 1, others none."""
+    m = re.fullmatch(r"lab(\d+)\.md", name)
+    return int(m.group(1)) if m else 1 if name == "intro.md" else None
+
+
 def expand(text: str, ctx: Context, name: str = "deck") -> str:
-    """The Marp markdown of one source."""
+    """The Marp markdown of one source, in ctx.version."""
     front, slides = split_slides(text)
     out_slides = []
     for number, slide in enumerate(slides, 1):
+        try:
+            version = slide_version(slide)
+        except DeckError as error:
+            raise DeckError(f"{name}, slide {number}: {error}") from None
+        if version is not None and version != ctx.version:
+            continue
         out, fenced = [], False
         for line in slide.lines:
+            if VERSION_MARK.match(line.strip()):
+                continue
             where = f"{name}, slide {number}"
             if FENCE.match(line.strip()):
                 fenced = not fenced
@@ -553,24 +664,42 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("decks", nargs="*", type=Path)
     args = ap.parse_args(argv)
     metrics = json.loads(args.metrics.read_text(encoding="utf-8")) if args.metrics else None
-    ctx = Context(metrics, load_tolerances())
+    tolerances = load_tolerances()
     decks = args.decks or sorted(DECKS.glob("*.md"))
     args.out.mkdir(parents=True, exist_ok=True)
-    items = []
+    items, written, quotes = [], set(), 0
     try:
         for src in decks:
-            md = expand(src.read_text(encoding="utf-8"), ctx, src.name)
-            target = args.out / src.name
-            if not target.exists() or target.read_text(encoding="utf-8") != md:
-                target.write_text(md, encoding="utf-8")  # untouched when unchanged
-            items.append(f'<li><a href="{src.stem}.html">{title_of(md)}</a></li>')
+            text = src.read_text(encoding="utf-8")
+            made = {}
+            for version in VERSIONS:
+                ctx = Context(metrics, tolerances, version=version, lab=deck_lab(src.name))
+                made[version] = expand(text, ctx, f"{src.name} ({version})")
+                quotes += len(ctx.quotes)
+            if made["lecture"] == made["review"]:
+                names = {src.stem: made["review"]}
+                links = f'<a href="{src.stem}.html">{title_of(made["review"])}</a>'
+            else:
+                names = {f"{src.stem}-{v}": md for v, md in made.items()}
+                links = (f'{title_of(made["lecture"])}: <a href="{src.stem}-lecture.html">'
+                         f'lecture</a> (before the lab) · <a href="{src.stem}-review.html">'
+                         'review</a> (after the deadline: the solution)')
+            for stem, md in names.items():
+                target = args.out / f"{stem}.md"
+                if not target.exists() or target.read_text(encoding="utf-8") != md:
+                    target.write_text(md, encoding="utf-8")  # untouched when unchanged
+                written.add(target.name)
+            items.append(f"<li>{links}</li>")
     except DeckError as error:
         print(f"slides: {error}", file=sys.stderr)
         return 1
+    for stale in args.out.glob("*.md"):  # a deck renamed or no longer in two versions
+        if stale.name not in written and not args.decks:
+            stale.unlink()
     if args.index:
         how = ctx.numbers["how"] if metrics else "none"
         args.index.write_text(INDEX.format(items="\n".join(items), how=how), encoding="utf-8")
-    print(f"slides: {len(decks)} decks, {len(ctx.quotes)} quotes from the sources")
+    print(f"slides: {len(decks)} sources, {len(written)} decks, {quotes} quotes")
     return 0
 
 

@@ -1,7 +1,9 @@
-"""Tests of the slide generator: every quoted line is the source's line, exactly.
+"""Tests of the slide generator: every quoted line is the source's line, exactly, and the
+lecture version of a lab's deck shows none of the code its students write.
 
 They need neither Node nor Chromium nor a built renderer: the decks are expanded with made-up
-measurements, and every code block of the result is checked against the files it names.
+measurements (and the measured table's figures, for {{q}}), in both versions, and every code
+block of the result is checked against the files it names.
 """
 
 from __future__ import annotations
@@ -22,6 +24,16 @@ import quote  # noqa: E402
 
 DECKS = sorted((SLIDES / "decks").glob("*.md"))
 BLOCK = re.compile(r"^(`{3,})(\w*)\n(.*?)\n\1$", re.S | re.M)
+VERSIONS = deck.VERSIONS
+EXPANDED = [f"{p.name}:{v}" for p in DECKS for v in VERSIONS]
+
+
+def quoted_figures() -> dict:
+    """The figures of the measured table the READMEs quote (docs/measured/QUOTED)."""
+    import json
+    quoted = ROOT / "docs" / "measured" / "QUOTED"
+    table = quoted.parent / quoted.read_text(encoding="utf-8").strip()
+    return json.loads(table.read_text(encoding="utf-8"))["figures"]
 
 
 def fake_metrics(stages: list[int]) -> dict:
@@ -44,17 +56,22 @@ def fake_metrics(stages: list[int]) -> dict:
         "pictures": {"scene": "mixed_50", "width": 480, "height": 270, "objects": 51,
                      "hits": 1000, "primary_steps": 20000, "stages": pictures},
         "tolerance": {"threshold": 5, "max_bad_fraction": 0.01},
+        "figures": quoted_figures(),
     }
 
 
 @pytest.fixture(scope="module")
 def expanded() -> dict[str, tuple[str, deck.Context]]:
-    """Every deck, expanded: name -> (markdown, the context that recorded its quotes)."""
+    """Every deck in both versions: 'labN.md:lecture' -> (markdown, the context that
+    recorded its quotes)."""
     stages = [int(p.name[3:]) for p in sorted((ROOT / "solutions").glob("lab*"))]
     out = {}
     for src in DECKS:
-        ctx = deck.Context(fake_metrics(stages), deck.load_tolerances())
-        out[src.name] = (deck.expand(src.read_text(encoding="utf-8"), ctx, src.name), ctx)
+        for version in VERSIONS:
+            ctx = deck.Context(fake_metrics(stages), deck.load_tolerances(), version=version,
+                               lab=deck.deck_lab(src.name))
+            out[f"{src.name}:{version}"] = (
+                deck.expand(src.read_text(encoding="utf-8"), ctx, src.name), ctx)
     return out
 
 
@@ -75,7 +92,7 @@ def test_there_are_decks_and_each_quotes_code() -> None:
     assert DECKS, "slides/decks/ has no deck"
 
 
-@pytest.mark.parametrize("name", [p.name for p in DECKS])
+@pytest.mark.parametrize("name", EXPANDED)
 def test_every_code_block_is_the_source_exactly(expanded, name: str) -> None:
     """The C blocks of a deck, in order, are its {{code}} quotes, each a run of whole lines
     of its file, and split over slides only between lines."""
@@ -95,7 +112,7 @@ def test_every_code_block_is_the_source_exactly(expanded, name: str) -> None:
     assert not c_blocks, "a C block that no {{code}} placeholder made"
 
 
-@pytest.mark.parametrize("name", [p.name for p in DECKS])
+@pytest.mark.parametrize("name", EXPANDED)
 def test_every_diff_is_made_of_both_sources_exactly(expanded, name: str) -> None:
     md, ctx = expanded[name]
     d_blocks = [body.split("\n") for _, lang, body in BLOCK.findall(md) if lang == "diff"]
@@ -112,7 +129,7 @@ def test_every_diff_is_made_of_both_sources_exactly(expanded, name: str) -> None
     assert not d_blocks
 
 
-@pytest.mark.parametrize("name", [p.name for p in DECKS])
+@pytest.mark.parametrize("name", EXPANDED)
 def test_code_fits_its_slide(expanded, name: str) -> None:
     """No quoted block needs a font below the readable minimum, in width or in height."""
     md, _ = expanded[name]
@@ -142,6 +159,91 @@ def test_no_measurement_is_typed_into_a_deck(src: Path) -> None:
 def test_the_generated_decks_have_no_placeholder_left(expanded) -> None:
     for name, (md, _) in expanded.items():
         assert "{{" not in md and "}}" not in md, name
+        assert "<!-- review -->" not in md and "<!-- lecture -->" not in md, name
+
+
+# ----------------------------------------------------------------------------- two versions
+
+LAB_DECKS = [p for p in DECKS if deck.deck_lab(p.name) is not None]
+
+
+def lab_files(folder: Path) -> dict[str, list[str]]:
+    return {p.name: p.read_text(encoding="utf-8").split("\n")
+            for p in sorted(folder.glob("*.[ch]"))}
+
+
+def written_by_the_student(lab: int) -> set[str]:
+    """The code lines of solutions/labM (M >= lab) that the starter labs/lab{lab} lacks:
+    what a student of the lab writes (or will write in a later lab)."""
+    starter = {ln.strip() for lines in lab_files(ROOT / "labs" / f"lab{lab}").values()
+               for ln in lines}
+    out = set()
+    for folder in sorted((ROOT / "solutions").glob("lab*")):
+        if int(folder.name[3:]) < lab:
+            continue
+        for lines in lab_files(folder).values():
+            for ln in lines:
+                s = ln.strip()
+                # a line that says something: not a brace, a blank or a bare comment mark
+                if len(s) > 12 and s not in starter and not s.startswith(("/*", "*", "//")):
+                    out.add(s)
+    return out
+
+
+@pytest.mark.parametrize("src", LAB_DECKS, ids=lambda p: p.name)
+def test_the_lecture_shows_no_code_the_student_writes(expanded, src: Path) -> None:
+    """No line of a lecture's code blocks is a line the lab's student must write: the
+    solution's code that its starter lacks (every later solution's too)."""
+    lab = deck.deck_lab(src.name)
+    md, ctx = expanded[f"{src.name}:lecture"]
+    secret = written_by_the_student(lab)
+    shown = [ln.strip() for _, _, body in BLOCK.findall(md) for ln in body.split("\n")]
+    shown += [ln[1:].strip() for ln in shown if ln[:1] in "+-"]  # diff lines, unprefixed
+    leaked = sorted({ln for ln in shown if ln in secret})
+    assert not leaked, f"{src.name} (lecture) shows lab {lab}'s solution: {leaked[:5]}"
+    assert not any(q["kind"] == "diff" and deck.solution_stage(q["new"]) is not None and
+                   deck.solution_stage(q["new"]) >= lab for q in ctx.quotes)
+    assert "In bold: the time and the counter" not in md, "the lecture shows the effect"
+
+
+@pytest.mark.parametrize("src", [p for p in LAB_DECKS if p.name != "intro.md"],
+                         ids=lambda p: p.name)
+def test_the_review_shows_the_solution_and_its_effect(expanded, src: Path) -> None:
+    lab = deck.deck_lab(src.name)
+    md, ctx = expanded[f"{src.name}:review"]
+    secret = written_by_the_student(lab)
+    shown = {ln.strip() for _, _, body in BLOCK.findall(md) for ln in body.split("\n")}
+    shown |= {ln[1:].strip() for ln in shown if ln[:1] in "+-"}
+    assert shown & secret, f"{src.name} (review) quotes none of lab {lab}'s solution"
+    assert f"stage {lab}" in md
+
+
+def test_a_lecture_that_quotes_the_solution_does_not_build() -> None:
+    for version, fails in (("lecture", True), ("review", False)):
+        ctx = deck.Context(fake_metrics([1, 2, 3, 4]), deck.load_tolerances(),
+                           version=version, lab=4)
+        for source in ("# A\n\n{{code solutions/lab4/sdf.h enclosing_radius}}\n",
+                       "# A\n\n{{diff solutions/lab3/march.c solutions/lab4/march.c "
+                       "nearest_of_kind}}\n", "# A\n\n{{effect 4}}\n"):
+            if fails:
+                with pytest.raises(deck.DeckError, match="review"):
+                    deck.expand(source, ctx)
+            else:
+                deck.expand(source, ctx)
+    # the starter's own code (stage 3's, unchanged in labs/lab4) is the lecture's to show
+    ctx = deck.Context(fake_metrics([1, 2, 3, 4]), deck.load_tolerances(), version="lecture",
+                       lab=4)
+    assert "nearest_of_kind" in deck.expand(
+        "# A\n\n{{code solutions/lab3/march.c nearest_of_kind}}\n", ctx)
+
+
+def test_slides_marked_for_one_version_appear_only_there() -> None:
+    source = "# both\n\n---\n\n# L\n\n<!-- lecture -->\n\n---\n\n# R\n\n<!-- review -->\n"
+    ctx = deck.Context(fake_metrics([1, 2]), deck.load_tolerances())
+    lecture = deck.expand(source, deck.Context(ctx.metrics, ctx.tolerances, version="lecture"))
+    review = deck.expand(source, ctx)
+    assert "# L" in lecture and "# R" not in lecture and "# both" in lecture
+    assert "# R" in review and "# L" not in review
 
 
 # ----------------------------------------------------------------------------- quote.py
@@ -295,26 +397,26 @@ def test_a_stage_that_was_not_measured_says_so() -> None:
     assert "n/a" in deck.block_ladder(ctx, deck.Slide([]), [])
 
 
-# ----------------------------------------------------------------------------- results.csv
+# ----------------------------------------------------------------------------- the table
 
-def test_numbers_from_results_csv_take_the_largest_mixed_scene(tmp_path: Path) -> None:
+def test_numbers_come_from_the_measured_table(tmp_path: Path) -> None:
     pytest.importorskip("numpy")
+    import json
+
     import measure
-    path = tmp_path / "results.csv"
-    cols = ["stage", "scene", "objects", "width", "height", "seconds", "gflops",
-            "march_gflops", "flops_sqrt", "work_steps", "work_exact_evals",
-            "work_bound_evals", "work_mvm", "work_normals", "flops_per_cycle", "runs"]
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(cols)
-        for scene, objects in (("mixed_10", 11), ("mixed_90", 91), ("boxes_50", 51)):
-            for stage in (1, 2):
-                w.writerow([stage, scene, objects, 240, 135, 0.5 / stage, 2.0, 1.5, 10, 100,
-                            1000, 0, 50, 5, 1.25, 2])
-        w.writerow([1, "mixed_370", 371, 240, 135, 9, 9, 9, 9, 9, 9, 9, 9, 9, 9, 2])
-    got = measure.numbers_from_csv(path, [1, 2])
-    assert (got["scene"], got["objects"], got["width"]) == ("mixed_90", 91, 240)
+    what = "minimum CPU time: stage 1 on mixed_50, 320x180, 6 builds alternating"
+    figures = {"cpu.mixed_50.1": {"value": 0.5, "text": "0.500 s", "what": what},
+               "cpu.mixed_50.2": {"value": 0.25, "text": "0.250 s", "what": what},
+               "fpc.1": {"value": 2.5, "text": "2.50", "what": ""},
+               "c.1.flops": {"value": 2e9, "text": "2e9", "what": ""},
+               "c.2.exact_evals": {"value": 1000, "text": "1000", "what": ""}}
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps({"machine": {"cpu": "a CPU"}, "date": "2030-01-01",
+                                "command": "make measured", "figures": figures}))
+    got = measure.numbers_from_table(path, [1, 2, 3])
+    assert (got["width"], got["height"], got["cpu"]) == (320, 180, "a CPU")
+    assert set(got["stages"]) == {"1", "2"}, "stage 3 was not measured: left out"
     assert got["stages"]["2"]["seconds"] == 0.25
-    assert got["stages"]["1"]["flops"] == 2_000_000_000
-    assert got["stages"]["1"]["exact_evals"] == 1000
-    assert measure.numbers_from_csv(path, [1, 2, 3]) is None
+    assert got["stages"]["1"]["flops"] == 2e9 and got["stages"]["1"]["flops_per_cycle"] == 2.5
+    assert got["stages"]["2"]["exact_evals"] == 1000 and got["stages"]["2"]["mvm"] is None
+    assert "make measured of 2030-01-01" in got["how"]
