@@ -447,6 +447,16 @@ def image_metrics(ref_path: Path, img_path: Path, with_flip: bool = True) -> dic
     }
 
 
+def sig3(x: float) -> str:
+    """x to three significant digits, trailing zeros kept (0.519, 2.00, 14.0, 352, 1950): how
+    the measured table and the slides print a figure."""
+    if x == 0:
+        return "0"
+    if abs(x) >= 1000:
+        return f"{x:.0f}"
+    return f"{x:#.3g}".rstrip(".")
+
+
 def fmt(value: Any, digits: int = 3) -> str:
     """A number for a table: '-' for None, 'inf' for infinity, else `digits` significant."""
     if value is None:

@@ -43,7 +43,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from bench import common
-from bench.common import Build, rel
+from bench.common import Build, rel, sig3
 
 OUT = common.ROOT / "docs" / "measured"
 BUILD_ROOT = common.ROOT / "build" / "measured"
@@ -73,15 +73,6 @@ PAPER = {
 
 
 # ----------------------------------------------------------------------------- formats
-
-def sig3(x: float) -> str:
-    """Three significant digits, trailing zeros kept: 0.519, 14.0, 352, 1950."""
-    if x == 0:
-        return "0"
-    if abs(x) >= 1000:
-        return f"{x:.0f}"
-    return f"{x:#.3g}".rstrip(".")
-
 
 def secs(v: float) -> str:
     return f"{sig3(v)} s"

@@ -50,6 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))  # the repository: grader.csource
 
 import quote  # noqa: E402  (beside this file)
+from bench.common import sig3  # noqa: E402  (the measured table's format of a figure)
 
 ROOT = Path(__file__).resolve().parent.parent
 DECKS = Path(__file__).resolve().parent / "decks"
@@ -149,15 +150,6 @@ class Context:
 
 
 # --------------------------------------------------------------------------- formatting
-
-def sig3(x: float) -> str:
-    """x to three significant digits, trailing zeros kept (2.00, 14.0, 352)."""
-    if x == 0:
-        return "0"
-    if abs(x) >= 1000:
-        return f"{x:.0f}"
-    return f"{x:#.3g}".rstrip(".")
-
 
 def fmt_count(v: float | None) -> str:
     if v is None:
