@@ -103,7 +103,8 @@ def lab_tests_fail_on_the_starter(n: int) -> bool:
     return run.returncode != 0
 
 
-STARTER_CLAIM = re.compile(r"untouched starter is `([A-Z_]+)` with (\d+) of (\d+)")
+# "about": the timing of an untouched starter against itself may earn a hair of speed
+STARTER_CLAIM = re.compile(r"untouched starter is `([A-Z_]+)` with (?:about )?(\d+) of (\d+)")
 
 
 @pytest.mark.parametrize("n", [n for n in LABS if n >= 2])
@@ -114,7 +115,7 @@ def test_the_starter_s_status_and_score_are_the_grader_s(n: int) -> None:
     rest."""
     claims = STARTER_CLAIM.findall(prose(readme(n)))
     assert claims, f"labs/lab{n}/README.md says nowhere: The untouched starter is `STATUS` " \
-                   "with P of 100"
+                   "with about P of 100"
     lab = RULES.lab(n)
     has_tests = any((REPO / "tests" / f"lab{n}").glob("*.c"))
     failing = has_tests and lab_tests_fail_on_the_starter(n)
