@@ -49,3 +49,19 @@ def test_a_batch_collects_them_question_by_question(tmp_path: Path) -> None:
     one = text.index("## 1. One")
     assert text.index("**bob**", one) < text.index("> Alpha.") < text.index("## 2. Two")
     assert "(no answer)" in text[text.index("## 2. Two"):]
+
+
+def test_the_submission_s_answers_are_taken_from_its_lab_folder(tmp_path: Path) -> None:
+    from grader import extract
+
+    sub = tmp_path / "sub" / "labs" / "lab3"
+    sub.mkdir(parents=True)
+    (sub / "march.c").write_text("int x;\n")
+    (sub / "ANSWERS.md").write_text("## 1. One\n\nMine.\n")
+    (tmp_path / "sub" / "ANSWERS.md").write_text("not the lab folder's\n")
+    got = extract.load(tmp_path / "sub", 3, set())
+    assert got.answers == b"## 1. One\n\nMine.\n" and "ANSWERS.md" not in got.sources
+    assert "labs/lab3/ANSWERS.md" not in got.ignored and "ANSWERS.md" in got.ignored
+    before = got.digest
+    (sub / "ANSWERS.md").write_text("## 1. One\n\nMine, changed.\n")
+    assert extract.load(tmp_path / "sub", 3, set()).digest != before  # graded again
