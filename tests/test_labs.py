@@ -107,8 +107,10 @@ def counted_fma(binary: Path) -> int:
 def test_fused_multiply_adds_are_counted_exactly_where_they_run(stage: int) -> None:
     """No stage before 6 has an FMA instruction (no -mfma, and -std=c11 turns contraction
     off), so none may count one: FLOPS_MADD counts a multiplication and an addition."""
+    from bench.common import Build, build
     has = fma_instructions(BUILD / f"solution{stage}" / "render")
-    counted = counted_fma(BUILD / f"solution{stage}-count" / "render")
+    # the counting build is made here: no earlier test is sure to have made it
+    counted = counted_fma(build(Build(stage, BUILD, count=True)))
     assert (has > 0) == (counted > 0), (
         f"stage {stage}: {has} FMA instructions in the binary, {counted} FMAs counted")
 
