@@ -14,13 +14,20 @@ camera camera_make(const camera_desc *d, int width, int height)
     return c;
 }
 
-ray camera_ray(const camera *c, int px, int py)
+vec3 camera_plane_point(const camera *c, real u, real v)
 {
-    real x = (2 * (px + (real)0.5) / c->width - 1) * c->aspect * c->tan_half;
-    real y = (1 - 2 * (py + (real)0.5) / c->height) * c->tan_half;
-    FLOPS(ADD, 4);
+    real x = (2 * u / c->width - 1) * c->aspect * c->tan_half;
+    real y = (1 - 2 * v / c->height) * c->tan_half;
+    FLOPS(ADD, 2);
     FLOPS(MUL, 5);
     FLOPS(DIV, 2);
-    vec3 dir = mat3_apply(&c->rotation, v3_normalize(v3(x, y, 1)));
+    return v3(x, y, 1);
+}
+
+ray camera_ray(const camera *c, int px, int py)
+{
+    vec3 plane = camera_plane_point(c, px + (real)0.5, py + (real)0.5);
+    FLOPS(ADD, 2);
+    vec3 dir = mat3_apply(&c->rotation, v3_normalize(plane));
     return (ray){c->position, dir};
 }

@@ -23,4 +23,9 @@ camera camera_make(const camera_desc *d, int width, int height);
 /* The ray through the centre of pixel (px, py); py = 0 is the top row. */
 ray camera_ray(const camera *c, int px, int py);
 
+/* The point (x, y, 1) of the image plane, in the camera's own space (unrotated), at image
+ * position (u, v) in pixels: the centre of pixel (px, py) is at (px + 0.5, py + 0.5).
+ * camera_ray's direction is this point normalised and rotated into world space. */
+vec3 camera_plane_point(const camera *c, real u, real v);
+
 #endif

@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parent
 TOLERANCES = PACKAGE / "tolerances.toml"
 HIDDEN = PACKAGE / "hidden.toml"
 WORK_METRICS = ("march_flops_per_step", "march_sqrt_per_step", "exact_evals_per_step",
-                "mvm_per_step", "ymm", "calls")
+                "mvm_per_step", "bound_evals_per_step", "ymm", "calls")
 STATIC_METRICS = ("ymm", "calls")  # checks of the binary, not ratios of counters
 
 

@@ -94,7 +94,8 @@ def work_value(metric: str, data: dict[str, Any]) -> float:
     numerator = {"march_flops_per_step": lambda: march["total"],
                  "march_sqrt_per_step": lambda: march["sqrt"],
                  "exact_evals_per_step": lambda: work["exact_evals"],
-                 "mvm_per_step": lambda: work["mvm"]}[metric]()
+                 "mvm_per_step": lambda: work["mvm"],
+                 "bound_evals_per_step": lambda: work["bound_evals"]}[metric]()
     return float(numerator) / steps
 
 

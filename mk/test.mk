@@ -9,7 +9,8 @@
 #   make test            everything: deps, every stage and lab, unit tests, the fuzz
 #                        regression corpus (make fuzz-replay, mk/fuzz.mk), pytest
 #   make check           sanitizer builds (DEBUG=1) of every solution: unit tests, renders
-#   make valgrind        memcheck of $(BUILD)/solution1/render, good and bad input
+#   make valgrind        memcheck of $(BUILD)/solution1/render, good and bad input, and of
+#                        the last stage this machine runs on a good render
 #
 # CRITERION_ARGS goes to every test program (e.g. --json=FILE, --filter='loader/*'); with
 # --json=FILE, FILE holds the report of each program, one JSON document after the other.
@@ -176,10 +177,15 @@ endif
 
 VALGRIND := valgrind -q --leak-check=full --errors-for-leak-kinds=definite,indirect,possible
 
+# The last stage this machine can run, which is the one most unlike stage 1.
+VALGRIND_LAST := $(BUILD)/solution$(lastword $(RUN_SOLUTIONS))$(VARIANT)/render
+
 .PHONY: valgrind
-valgrind: $(BUILD)/solution1$(VARIANT)/render $(BAD_SCENE)
+valgrind: $(BUILD)/solution1$(VARIANT)/render $(VALGRIND_LAST) $(BAD_SCENE)
 	$(if $(findstring -debug,$(VARIANT)),$(error valgrind: use a build without DEBUG=1))
 	$(VALGRIND) --error-exitcode=1 $< $(CHECK_SCENE) -W 32 -H 18 -o $(BUILD)/check/vg.ppm
+	$(VALGRIND) --error-exitcode=1 $(VALGRIND_LAST) $(CHECK_SCENE) -W 37 -H 21 \
+		-o $(BUILD)/check/vg-last.ppm
 	@# the bad runs exit 1 or 2 themselves: valgrind's own errors exit 99 here
 	@for args in "$(BAD_SCENE)" "$(BUILD)/check/missing.json" \
 		"$(CHECK_SCENE) -W 8 -H 8 -o $(BUILD)/check/no/dir.ppm" "$(CHECK_SCENE) -W 0"; do \

@@ -84,7 +84,8 @@ METRIC_NAMES = {
 EFFECT_ROWS = ("seconds", "flops", "sqrt", "exact_evals", "bound_evals", "mvm", "steps")
 # The grader's work metric of a lab (tolerances.toml) and the counter it divides by steps.
 WORK_METRIC_KEY = {"march_flops_per_step": "march_flops", "march_sqrt_per_step": "sqrt",
-                   "exact_evals_per_step": "exact_evals", "mvm_per_step": "mvm"}
+                   "exact_evals_per_step": "exact_evals", "mvm_per_step": "mvm",
+                   "bound_evals_per_step": "bound_evals"}
 
 
 class DeckError(ValueError):

@@ -198,7 +198,8 @@ def test_committed_scene_renders_finite(renderer: Renderer, scene: Path, tmp_pat
 # pictures must be the same bytes, as must stage 4's and stage 3's.
 SKIP_KNOBS = [(stage, knob) for stage, knob in [
     ("solution4", "NO_STEP_BOUND"), ("solution5", "NO_STEP_BOUND"),
-    ("solution6", "NO_STEP_BOUND"), ("solution6", "SHAPES_IN_FILE_ORDER")]
+    ("solution6", "NO_STEP_BOUND"), ("solution6", "SHAPES_IN_FILE_ORDER"),
+    ("solution7", "NO_STEP_BOUND")]
     if stage in RENDERER_NAMES]
 SKIP_SCENES = [REPO / "scenes" / "mixed_90.json", REPO / "scenes" / "tori_50.json"] + (
     [PAPER_SCENES / "all.json"] if (PAPER_SCENES / "all.json").is_file() else [])
