@@ -1,7 +1,9 @@
 # mk/bench.mk: the benchmarks, the run-time-against-error study, the stress suite, the demo.
 #
 #   make bench [QUICK=1] [WIDTH= HEIGHT=]   time, count, check every stage; knob sweep
-#   make bench-ladder      every stage on mixed 371 (960x540) and all.json (1920x1080)
+#   make bench-ladder [PUBLISHED=path/to/main [PUBLISHED_IMPLS="ref vec4"]]
+#                          every stage on mixed 371 (960x540) and all.json (1920x1080),
+#                          and a published build timed in the same rounds
 #   make demo [SCENE= WIDTH= HEIGHT=]   every stage on one scene, live table (build/demo/)
 #   make stress            the whole stress suite and the compiler matrix
 #   make scenes            generate the sweep scenes into build/scenes/
@@ -26,7 +28,8 @@ bench: venv
 	$(BENCH_PY) -m bench.error_study $(BENCH_QUICK) $(BENCH_ARGS)
 
 bench-ladder: venv
-	$(BENCH_PY) -m bench.ladder $(BENCH_ARGS)
+	$(BENCH_PY) -m bench.ladder $(BENCH_ARGS) $(if $(PUBLISHED),--published "$(PUBLISHED)") \
+		$(if $(PUBLISHED_IMPLS),--published-impls "$(PUBLISHED_IMPLS)")
 
 demo: deps
 	$(BENCH_PY) -m bench.demo $(BENCH_ARGS) $(if $(SCENE),--scene "$(SCENE)") $(BENCH_SIZE)

@@ -241,3 +241,40 @@ def test_run_or_replot_redraws_from_the_saved_run_without_running(tmp_path):
     calls.clear()
     assert common.run_or_replot(parser(), ["--quick"], saved, "redraw", run, finish) == 0
     assert calls == [("run", True)]
+
+
+def test_ladder_times_a_published_build_from_its_own_report(tmp_path, monkeypatch):
+    """A published build prints its render time as `Microseconds: N` on stderr."""
+    from bench import ladder
+
+    fake = tmp_path / "main"
+    fake.write_text("#!/bin/sh\necho \"Width: $3\" >&2\necho 'Microseconds: 1234567' >&2\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("BENCH_CPU", "none")
+    got = ladder.published_render(fake, "vec4", tmp_path / "scene.json", 8, 4)
+    assert got["seconds"] == pytest.approx(1.234567)
+    broken = tmp_path / "broken"
+    broken.write_text("#!/bin/sh\necho 'no time here' >&2\n")
+    broken.chmod(0o755)
+    with pytest.raises(common.RenderError, match="Microseconds"):
+        ladder.published_render(broken, "vec4", tmp_path / "scene.json", 8, 4)
+
+
+def test_ladder_rounds_alternate_the_builds(monkeypatch):
+    """Each round runs every build that still needs runs once, in turn."""
+    from bench import ladder
+
+    calls = []
+
+    def runner(name, seconds):
+        def run():
+            calls.append(name)
+            return {"seconds": seconds, "cycles": 0, "cpu_seconds": seconds}
+        return run
+
+    builds = [ladder.Timed("fast", runner("fast", 0.1)), ladder.Timed("slow", runner("slow", 20)),
+              ladder.Timed("mid", runner("mid", 3))]
+    ladder.time_in_rounds(builds, None, common.console())
+    assert calls[:3] == ["fast", "slow", "mid"]  # the first round
+    assert calls.count("fast") == 5 and calls.count("mid") == 3 and calls.count("slow") == 2
+    assert calls[3:6] == ["fast", "slow", "mid"]  # the second round: all three again
