@@ -39,6 +39,8 @@ SEED = int(os.environ.get("LAB7_SEED") or random.SystemRandom().randrange(1, 2**
 
 
 def renderers() -> dict[str, Renderer]:
+    if not (REPO / "solutions" / "lab7").is_dir():
+        pytest.skip("no solutions/lab7 here (a student handout)")
     found = {name: Renderer(name, BUILD / name / "render") for name in STAGES}
     missing = [r.name for r in found.values() if not r.path.is_file()]
     if "solution7" in missing and "avx2" not in Path("/proc/cpuinfo").read_text():
