@@ -179,7 +179,6 @@ static int list_add(tile_shapes *t, int *n, int i, int k, int u)
 
 int cull(const scene *s, const ray_cone *c, reach rc, tile_shapes *out)
 {
-    (void)s;
     const int n_all = out->total, planes = s->of_kind[KIND_PLANE].count;
     /* 1. each shape's place about the axis, and whether it can stop or darken a ray:
      * the slices end where the last of those can */
