@@ -140,8 +140,10 @@ def test_float_outputs_are_finite_and_agree(renderer: Renderer, tmp_path: Path) 
     length = np.linalg.norm(img["normal"].astype(np.float64), axis=2)
     assert np.all(np.abs(length[hit] - 1) < 1e-3), "a hit whose normal is not unit length"
     assert np.all(img["normal"][~hit] == 0), "a miss with a normal"
+    # a ray with nothing it could reach takes no step (stage 7 culls it); a hit takes one
     assert np.array_equal(steps, np.round(steps)) and np.all(
-        (steps >= 1) & (steps <= MAX_STEPS)), "--aov steps: values outside 1..MAX_STEPS"
+        (steps >= 0) & (steps <= MAX_STEPS)), "--aov steps: values outside 0..MAX_STEPS"
+    assert np.all(steps[hit] >= 1), "--aov steps: a hit that took no step"
     shaded = img["shaded"]
     assert np.all(shaded >= 0), "negative radiance"
     assert np.all(shaded[~hit] == 0), "a miss that is not black"
@@ -176,7 +178,7 @@ def test_json_line_reports_the_render(renderer: Renderer) -> None:
     # clocks' granularity
     assert 0 < info["cpu_seconds"] <= info["seconds"] + 2e-3, f"CPU time: {info}"
     assert 0 < info["hits"] <= pixels, f"hits {info['hits']} of {pixels} pixels"
-    assert info["primary_steps"] >= pixels, "fewer primary steps than pixels"
+    assert info["primary_steps"] >= info["hits"], "fewer primary steps than hits"
     assert info["nonfinite"] == 0
 
 
