@@ -155,6 +155,12 @@ static int within_reach(const ray_cone *c, const shape *sh, shape_kind kind, rea
     return cone_gap(c, along, off, rc.b + c->spread) <= radius + slack;
 }
 
+/* The slice of t, clamped to [0, slices]: no float outside int reaches a cast, NaN gives 0. */
+static inline int slice_of(real t, real slice, int slices)
+{
+    return (int)real_min(slices, real_max(0, t / slice));
+}
+
 /* Grows a buffer of ints to `room` entries (keeping it on failure); 0 or -1. */
 static int grow(int **buffer, int room)
 {
@@ -177,6 +183,25 @@ static int list_add(tile_shapes *t, int *n, int i, int k, int u)
     return 0;
 }
 
+/* Every shape, in one slice as long as the rays, all of them within reach: stage 6's
+ * search, for a cone that float arithmetic cannot slice. */
+static int cull_nothing(const scene *s, tile_shapes *out)
+{
+    out->count = out->reaches = 0;
+    out->slice = INFINITY, out->slices = 1;
+    out->first[0] = 0;
+    for (int k = 0; k < KIND_COUNT; k++) {
+        for (int i = 0; i < s->of_kind[k].count; i++) {
+            out->reach[out->reaches++] = out->count;
+            out->index[out->count] = out->count;
+            out->shape[out->count] = &s->of_kind[k].items[i];
+            out->count++;
+        }
+        out->first[k + 1] = out->count;
+    }
+    return 0;
+}
+
 int cull(const scene *s, const ray_cone *c, reach rc, tile_shapes *out)
 {
     const int n_all = out->total, planes = s->of_kind[KIND_PLANE].count;
@@ -195,8 +220,10 @@ int cull(const scene *s, const ray_cone *c, reach rc, tile_shapes *out)
         if (out->near[g]) done = real_max(done, until);
     }
     done = real_min(done, c->length);
+    if (!(c->length < INFINITY) || !(done < INFINITY))
+        return cull_nothing(s, out); /* a cone beyond float range (a scene near FLT_MAX) */
     real slice = out->slice = real_max(SLICE, c->length / MAX_SLICES);
-    int slices = out->slices = done > 0 ? (int)real_min(MAX_SLICES, ceil(done / slice)) : 0;
+    int slices = out->slices = done > 0 ? slice_of(ceil(done / slice), 1, MAX_SLICES) : 0;
     /* slice i: every ray's point with t in it lies in the ball about apex + mid * axis;
      * the arrays are padded to whole vectors with slices that nothing can enter */
     for (int i = 0; i < (slices + LANES - 1) / LANES * LANES; i++) {
@@ -225,8 +252,8 @@ int cull(const scene *s, const ray_cone *c, reach rc, tile_shapes *out)
         if (off + out->centre[g] >= upper_most) continue; /* lowers no U_i */
         int lo = 0, hi = slices;
         if (upper_most < INFINITY) {
-            lo = (int)real_max(0, (along - upper_most) / slice);
-            hi = (int)real_min(slices, (along + upper_most) / slice + 1);
+            lo = slice_of(along - upper_most, slice, slices);
+            hi = slice_of(along + upper_most + slice, slice, slices);
         }
         /* eight slices at a time: |m - c| + d(c) + radius < U_i, squared */
         f8 centre = f8_set(out->centre[g]), off2 = f8_set(off * off);
@@ -282,8 +309,8 @@ int cull(const scene *s, const ray_cone *c, reach rc, tile_shapes *out)
             FLOPS(CMP, 1);
             if (off <= wide) {
                 real half = sqrt(wide * wide - off * off);
-                int lo = upper_most < INFINITY ? (int)real_max(0, (along - half) / slice) : 0;
-                int hi = upper_most < INFINITY ? (int)real_min(slices, (along + half) / slice + 1)
+                int lo = upper_most < INFINITY ? slice_of(along - half, slice, slices) : 0;
+                int hi = upper_most < INFINITY ? slice_of(along + half + slice, slice, slices)
                                                : slices;
                 /* eight slices at a time: |m - c|^2 <= (U_i + radius + R)^2 */
                 f8 off2 = f8_set(off * off), pad = f8_set(r + slack);

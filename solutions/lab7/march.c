@@ -255,8 +255,9 @@ static search8 nearest_in_slice(packet *pk, int i, f8 t, f8 bound, f8 lanes, sea
 static search8 nearest8(packet *pk, f8 t, f8 bound, f8 active)
 {
     search8 q = {f8_set(INFINITY), _mm256_set1_epi32(-1), f8_set(FLT_MAX)};
-    __m256i slice = _mm256_min_epi32(_mm256_cvttps_epi32(_mm256_mul_ps(
-        t, f8_set(1 / pk->tile->slice))), _mm256_set1_epi32(pk->tile->slices - 1));
+    __m256i slice = _mm256_min_epi32(_mm256_max_epi32(_mm256_cvttps_epi32(_mm256_mul_ps(
+        t, f8_set(1 / pk->tile->slice))), _mm256_setzero_si256()),
+        _mm256_set1_epi32(pk->tile->slices - 1));
     int slices[LANES];
     _mm256_storeu_si256((__m256i *)slices, slice);
     FLOPS8(MUL, 1);
