@@ -158,7 +158,8 @@ static int within_reach(const ray_cone *c, const shape *sh, shape_kind kind, rea
 /* The slice of t, clamped to [0, slices]: no float outside int reaches a cast, NaN gives 0. */
 static inline int slice_of(real t, real slice, int slices)
 {
-    return (int)real_min(slices, real_max(0, t / slice));
+    real x = t / slice;
+    return x > 0 ? (x < slices ? (int)x : slices) : 0;
 }
 
 /* Grows a buffer of ints to `room` entries (keeping it on failure); 0 or -1. */
