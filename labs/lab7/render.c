@@ -34,7 +34,7 @@ void render(const scene *s, const camera *cam, framebuffer *fb)
                 fb->normal[i] = v3(0, 0, 0);
                 continue;
             }
-            vec3 n = scene_normal(s, h.id, v3_madd(r.origin, r.dir, h.t));
+            vec3 n = scene_normal(s, h.id, v3_madd(r.origin, r.dir, h.t), h.t);
             fb->normal[i] = n;
             fb->color[i] = shade(s, &shadow, r, h, n);
         }

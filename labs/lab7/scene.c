@@ -167,11 +167,12 @@ real scene_object_distance(const scene *s, int index, vec3 p)
     return shape_distance(s->objects[index].kind, sh, to_object(sh, p));
 }
 
-vec3 scene_normal(const scene *s, int index, vec3 p)
+vec3 scene_normal(const scene *s, int index, vec3 p, real t)
 {
 #if NORMALS_NUMERIC /* the accuracy study's knob: stage 1's normals */
-    return normal_by_differences(s, index, p);
+    return normal_by_differences(s, index, p, t);
 #endif
+    (void)t; /* the gradient itself needs no step */
     const shape *sh = shape_of(s, index);
     WORK(WORK_NORMALS, 1);
     vec3 n = shape_normal(s->objects[index].kind, sh, to_object(sh, p));

@@ -35,7 +35,7 @@ static inline vec3 v3_scale(vec3 a, real s)
 /* a + b * s, the point on a ray */
 static inline vec3 v3_madd(vec3 a, vec3 b, real s)
 {
-    FLOPS(FMA, 3);
+    FLOPS_MADD(3);
     return v3(a.x + b.x * s, a.y + b.y * s, a.z + b.z * s);
 }
 
@@ -49,7 +49,7 @@ static inline vec3 v3_mul(vec3 a, vec3 b)
 static inline real v3_dot(vec3 a, vec3 b)
 {
     FLOPS(MUL, 1);
-    FLOPS(FMA, 2);
+    FLOPS_MADD(2);
     return a.x * b.x + a.y * b.y + a.z * b.z;
 }
 

@@ -12,7 +12,7 @@
 static inline vec3 v3_cross(vec3 a, vec3 b)
 {
     FLOPS(MUL, 3);
-    FLOPS(FMA, 3);
+    FLOPS_MADD(3);
     return v3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
 }
 
@@ -48,7 +48,7 @@ ray_cone shadow_cone(vec3 centre, real radius, vec3 light)
         FLOPS(DIV, 1);
     }
     c.length = c.length * (1 + ROUNDING) + ROUNDING;
-    FLOPS(FMA, 2);
+    FLOPS_MADD(2);
     return c;
 }
 
@@ -232,7 +232,7 @@ int cull(const scene *s, const ray_cone *c, reach rc, tile_shapes *out)
         out->radius[i] = c->r0 + (i + 1) * slice * c->spread + (real)0.5 * slice;
         out->upper[i] = -INFINITY;
         out->best[i] = -1;
-        FLOPS(FMA, 2);
+        FLOPS_MADD(2);
     }
     real widest = slices ? out->radius[slices - 1] : 0;
     /* 2. U_i, an upper bound of the nearest distance in slice i: a plane gives one as

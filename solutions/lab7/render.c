@@ -73,7 +73,7 @@ static void render_tile(const scene *s, const camera *cam, framebuffer *fb, tile
                 fb->normal[i] = v3(0, 0, 0);
                 if (h[j].id < 0) continue;
                 vec3 p = w->point[k] = v3_madd(w->rays[k].origin, w->rays[k].dir, h[j].t);
-                fb->normal[i] = scene_normal(s, h[j].id, p);
+                fb->normal[i] = scene_normal(s, h[j].id, p, h[j].t);
                 lo = v3(real_min(lo.x, p.x), real_min(lo.y, p.y), real_min(lo.z, p.z));
                 hi = v3(real_max(hi.x, p.x), real_max(hi.y, p.y), real_max(hi.z, p.z));
             }

@@ -45,10 +45,10 @@ static inline real sd_torus(vec3 p, real r1, real r2)
      * ring's centre line */
     real qx = sqrt(p.x * p.x + p.z * p.z) - r1;
     FLOPS(MUL, 1);
-    FLOPS(FMA, 1);
+    FLOPS_MADD(1);
     FLOPS(SQRT, 2);
     FLOPS(ADD, 2);
-    FLOPS(FMA, 1);
+    FLOPS_MADD(1);
     FLOPS(MUL, 1);
     return sqrt(qx * qx + p.y * p.y) - r2;
 }
@@ -67,7 +67,7 @@ static inline real sd_cone(vec3 p, real r1, real r2, real h)
     real sign = (cbx < 0 && cay < 0) ? -1 : 1; /* inside both the slab and the slant */
     real d2 = real_min(cax * cax + cay * cay, cbx * cbx + cby * cby);
     FLOPS(MUL, 5);
-    FLOPS(FMA, 6);
+    FLOPS_MADD(6);
     FLOPS(ADD, 9);
     FLOPS(DIV, 1);
     FLOPS(SQRT, 2);
