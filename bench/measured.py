@@ -24,7 +24,14 @@ the grader's clock, and in the renderer's wall-clock `seconds`):
 - static: the march's calls (lab 2) and its 256-bit instructions (lab 6), as the grader
   counts them.
 
-usage: python -m bench.measured [--rounds N] [--cpu C] [--quick] [--out DIR]
+- lab 7 at the sizes of its targets: stages 6 and 7 on mixed_370 and mixed_10 at 960x540,
+  all.json and scene0 at 1920x1080, and their bound tests per step at 320x180 and 960x540.
+
+--stage N measures only stage N's figures (beside stages 1 and N-1, whose own figures stay
+the table's) and adds them to the quoted table, noting the command and date: for a stage
+added after the table was made, in a few minutes instead of a full run.
+
+usage: python -m bench.measured [--rounds N] [--cpu C] [--quick] [--out DIR] [--stage N]
 """
 
 from __future__ import annotations
@@ -193,6 +200,16 @@ def label(tag: str) -> str:
     return f"stage {tag}"
 
 
+def put_overall(t: Table, got: dict[str, dict[str, Any]], scene: str, stages: list[int],
+                note: str) -> None:
+    """x.SCENE.1toN: stage N over stage 1, for the paper's last stage (6) and every later
+    one."""
+    for n in stages:
+        if n >= 6 and "1" in got and str(n) in got:
+            t.put(f"x.{short(scene)}.1to{n}", got["1"]["best_cpu"] / got[str(n)]["best_cpu"],
+                  factor, f"stage {n} over stage 1, minimum CPU times, {scene}, {note}")
+
+
 def put_steps(t: Table, got: dict[str, dict[str, Any]], scene: str, stages: list[int],
               note: str) -> None:
     """x.SCENE.N: stage N-1 over stage N in CPU time, xw.SCENE.N in `seconds`."""
@@ -273,9 +290,7 @@ def measure(rounds: int, quick: bool, log: Callable[[str], None]) -> Table:
         ladder[scene] = got
         note = how(rounds, size, len(all_tags))
         put_steps(t, got, scene, stages, note)
-        t.put(f"x.{short(scene)}.1to{stages[-1]}",
-              got["1"]["best_cpu"] / got[all_tags[-1]]["best_cpu"], factor,
-              f"stage {stages[-1]} over stage 1, minimum CPU times, {scene}, {note}")
+        put_overall(t, got, scene, stages, note)
     for prev, n in zip(stages, stages[1:]):
         xs = [t.value(f"x.{short(s)}.{n}") for s in TIMING]
         g = geomean(xs)
@@ -294,9 +309,7 @@ def measure(rounds: int, quick: bool, log: Callable[[str], None]) -> Table:
     got = time_set(t, all_tags, "mixed_370", big, r370, log)
     note = how(r370, big, len(all_tags))
     put_steps(t, got, "mixed_370", stages, note)
-    t.put(f"x.mixed_370.1to{stages[-1]}",
-          got["1"]["best_cpu"] / got[all_tags[-1]]["best_cpu"], factor,
-          f"stage {stages[-1]} over stage 1, minimum CPU times, mixed_370, {note}")
+    put_overall(t, got, "mixed_370", stages, note)
 
     log("labs 3 and 4 by kind")
     for scene in KINDS:
@@ -388,6 +401,8 @@ def measure(rounds: int, quick: bool, log: Callable[[str], None]) -> Table:
 
     log("static checks")
     static_figures(t, stages)
+    if CULLING in stages:
+        culling_figures(t, rounds, quick, log)
     for key, (v, text, what) in PAPER.items():
         t.put(key, v, text, what)
     return t
@@ -479,6 +494,104 @@ def static_figures(t: Table, stages: list[int]) -> None:
               f"calls left in stage {n}'s march (the grader's lab 2 check)")
 
 
+# ----------------------------------------------------------------------------- lab 7
+
+CULLING = 7  # the stage whose gain grows with the picture and the scene
+# lab 7's sizes beyond the grader's: the issue's targets, stage 7 over stage 6
+CULLING_SETS = (("mixed_370", (960, 540)), ("paper/all", (1920, 1080)),
+                ("paper/scene0", (1920, 1080)), ("mixed_10", (960, 540)))
+
+
+def culling_figures(t: Table, rounds: int, quick: bool, log: Callable[[str], None]) -> None:
+    """Lab 7 at the sizes of its targets (x7.SCENE, growth.N), and its bound tests per
+    step at 320x180 and 960x540 (a 16x16 tile of a 48x27 picture is a third of it)."""
+    n, prev = CULLING, CULLING - 1
+    log("lab 7 at the paper's sizes")
+    best: dict[str, dict[str, float]] = {}
+    for scene, size in CULLING_SETS:
+        if scene.startswith("paper/") and not scene_path(scene).exists():
+            continue
+        size = (size[0] // 10, size[1] // 10) if quick else size
+        got = time_set(t, [str(prev), str(n)], scene, size, max(3, rounds // 3), log,
+                       put_times=False)
+        best[scene] = {k: v["best_cpu"] for k, v in got.items()}
+        s = short(scene)
+        t.put(f"x7.{s}", best[scene][str(prev)] / best[scene][str(n)], factor,
+              f"stage {n} over stage {prev}, minimum CPU times, {scene} {size[0]}x{size[1]}, "
+              f"{how(max(3, rounds // 3), size, 2)}")
+        for tag in (str(prev), str(n)):
+            t.put(f"cpu7.{s}.{tag}", best[scene][tag], secs, f"minimum CPU time: stage {tag} "
+                  f"on {scene} {size[0]}x{size[1]}, {how(max(3, rounds // 3), size, 2)}")
+    for tag in (str(prev), str(n)):
+        t.put(f"growth.{tag}", best["mixed_370"][tag] / best["mixed_10"][tag], factor,
+              f"stage {tag}'s CPU time on mixed_370 over mixed_10, the same size (960x540)")
+    for tag in (str(prev), str(n)):
+        put_work(t, f"ws.{tag}", tag, "mixed_50", SIZE, ("bound_step", "exact_step"))
+        put_work(t, f"wl.{tag}", tag, "mixed_370", (96, 54) if quick else (960, 540),
+                 ("bound_step", "exact_step", "steps_px"))
+    t.put("wl.bound_fewer", 1 - t.value(f"wl.{n}.bound_step") / t.value(f"wl.{prev}.bound_step"),
+          pct, f"fewer bound tests per step, stage {n} against stage {prev}, mixed_370 960x540")
+
+
+def stage_figures(n: int, rounds: int, quick: bool, log: Callable[[str], None]) -> Table:
+    """The figures of stage n alone, beside stage n-1 (and stage 1): for a stage added to a
+    table measured before it, without measuring every stage again."""
+    t = Table()
+    size = (64, 36) if quick else SIZE
+    prev, tags = n - 1, ["1", str(n - 1), str(n)]
+    log(f"stage {n} beside stages 1 and {prev} on the grader's timing scenes")
+    for scene in TIMING:
+        got = time_set(t, tags, scene, size, rounds, log, put_times=(str(n),))
+        note = how(rounds, size, len(tags))
+        put_steps(t, got, scene, [prev, n], note)
+        put_overall(t, got, scene, [n], note)
+        if scene == "mixed_50":
+            t.put(f"cycles.mixed_50.{n}", got[str(n)]["best_cycles"], sig3,
+                  f"time-stamp cycles of stage {n}'s fastest run, mixed_50 "
+                  f"{size[0]}x{size[1]}")
+    g = geomean([t.value(f"x.{short(s)}.{n}") for s in TIMING])
+    t.put(f"xg.{n}", g, factor, f"stage {n} over stage {prev}: geometric mean over the "
+          f"grader's timing scenes {', '.join(TIMING)} of the CPU-time speedups")
+    t.put(f"target.{n}", 1 + FRACTION * (g - 1), factor,
+          f"lab {n}'s full-marks speedup from xg.{n}: 1 + {FRACTION} x (xg - 1)")
+    r370 = max(3, rounds // 2) if rounds > 1 else 1
+    got = time_set(t, tags, "mixed_370", size, r370, log, put_times=(str(n),))
+    put_steps(t, got, "mixed_370", [prev, n], how(r370, size, len(tags)))
+    put_overall(t, got, "mixed_370", [n], how(r370, size, len(tags)))
+    put_work(t, f"w.{n}", str(n), "mixed_50", COUNT_SIZE)
+    grader_work(t, [prev, n])
+    line = counts(str(n), "mixed_50", size)
+    f, w = line["flops"], line["work"]
+    for key, v, what in (("flops", f["total"], "flops (weighted total)"),
+                         ("march_flops", f["march"]["total"], "march flops"),
+                         ("sqrt", f["sqrt"], "square roots"),
+                         ("exact_evals", w["exact_evals"], "exact evaluations"),
+                         ("bound_evals", w["bound_evals"], "bound tests"),
+                         ("mvm", w["mvm"], "matrix-vector products"),
+                         ("steps", w["steps"], "march steps")):
+        t.put(f"c.{n}.{key}", v, sig3, f"{what}: stage {n}, counting build, mixed_50 "
+              f"{size[0]}x{size[1]}")
+    t.put(f"fpc.{n}", f["total"] / t.value(f"cycles.mixed_50.{n}"), lambda v: f"{v:.2f}",
+          f"flops per time-stamp cycle: stage {n}'s count over its fastest run's cycles, "
+          f"mixed_50 {size[0]}x{size[1]}")
+    static_figures(t, [n])
+    if n == CULLING:
+        culling_figures(t, rounds, quick, log)
+    return t
+
+
+def merge(path: Path, added: Table, info: dict[str, Any], command: str) -> dict[str, Any]:
+    """The table at `path` with the figures of `added` (new keys, or keys of the stage
+    measured again), and a note of when and how they were measured."""
+    data = common.read_json(path)
+    for key, figure in added.figures.items():
+        figure["what"] += f" ({command}, {time.strftime('%Y-%m-%d')})"
+        data["figures"][key] = figure
+    data.setdefault("added", []).append({"command": command, "date": time.strftime("%Y-%m-%d"),
+                                         "machine": info, "figures": len(added.figures)})
+    return data
+
+
 # ----------------------------------------------------------------------------- output
 
 def machine(args: argparse.Namespace, started: float, load0: tuple[float, ...]) -> dict:
@@ -528,6 +641,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny pictures, one round: checks "
                     "the tool, measures nothing worth quoting")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--stage", type=int, default=None, help="measure only this stage's "
+                    "figures (beside the stage before) and add them to the quoted table")
     args = ap.parse_args(argv)
     os.environ["BENCH_CPU"] = args.cpu or str((os.cpu_count() or 1) - 1)
     started, load0 = time.monotonic(), os.getloadavg()
@@ -536,6 +651,8 @@ def main(argv: list[str] | None = None) -> int:
     def log(message: str) -> None:
         con.print(message, markup=False)
 
+    if args.stage is not None:
+        return add_stage(args, started, load0, log)
     table = measure(1 if args.quick else args.rounds, args.quick, log)
     info = machine(args, started, load0)
     command = "make measured" + (" QUICK=1" if args.quick else "") + (
@@ -548,6 +665,27 @@ def main(argv: list[str] | None = None) -> int:
     imageio.atomic_write_bytes(args.out / f"{name}.md", markdown(data).encode())
     con.print(f"measured: {rel(path)} and {rel(args.out / f'{name}.md')} "
               f"({len(table.figures)} figures, {info['minutes']} minutes)", markup=False)
+    return 0
+
+
+def add_stage(args: argparse.Namespace, started: float, load0: tuple[float, ...],
+              log: Callable[[str], None]) -> int:
+    """--stage N: stage N's figures, added to the quoted table (--quick: to a copy)."""
+    from bench import quotes
+
+    table = stage_figures(args.stage, 1 if args.quick else args.rounds, args.quick, log)
+    info = machine(args, started, load0)
+    command = f"make measured STAGE={args.stage}" + (" QUICK=1" if args.quick else "")
+    source = quotes.quoted_table(common.ROOT)
+    data = merge(source, table, info, command)
+    path = args.out / (source.stem + ("-quick" if args.quick else "") + ".json")
+    if args.quick:
+        data["quick"] = True
+    common.write_json(path, data)
+    from grader import imageio
+    imageio.atomic_write_bytes(path.with_suffix(".md"), markdown(data).encode())
+    log(f"measured: {len(table.figures)} figures of stage {args.stage} added to {rel(path)} "
+        f"({info['minutes']} minutes)")
     return 0
 
 

@@ -8,7 +8,8 @@
 #   make stress            the whole stress suite and the compiler matrix
 #   make scenes            generate the sweep scenes into build/scenes/
 #   make measured [ROUNDS=N QUICK=1]   this machine's measured table (docs/measured/), the
-#                          figures the READMEs and slides quote
+#                          figures the READMEs and slides quote; STAGE=N: only stage N's,
+#                          added to the quoted table
 #   make quote-figures [MEASURED=docs/measured/NAME.json]   the READMEs' figures from it
 #
 # Every target runs over the stages that exist (STAGES with a solutions/labN folder).
@@ -43,7 +44,8 @@ scenes: venv
 	$(BENCH_PY) scenes/generate.py sweep --out-dir build/scenes
 
 measured: venv
-	$(BENCH_PY) -m bench.measured $(if $(ROUNDS),--rounds $(ROUNDS)) $(BENCH_QUICK)
+	$(BENCH_PY) -m bench.measured $(if $(ROUNDS),--rounds $(ROUNDS)) \
+		$(if $(STAGE),--stage $(STAGE)) $(BENCH_QUICK)
 
 quote-figures: venv
 	$(BENCH_PY) -m bench.quotes $(if $(MEASURED),--table $(MEASURED))

@@ -126,7 +126,7 @@ static f8 plane_reach8(const shape_rays *out, const shape *sh, reach rc, f8 *ent
 
 /* The packet's rays in the space of tile shape u: R^T (o - position), R^T d, and their
  * closest approach to its centre. */
-static void make_rays(packet *pk, int u)
+static inline void make_rays(packet *pk, int u)
 {
     const shape *sh = pk->tile->shape[u];
     const ray8 *r = pk->r;
@@ -239,7 +239,7 @@ static inline search8 nearest_of_kind(shape_kind kind, packet *pk, int i, f8 t, 
     return q;
 }
 
-static search8 nearest_in_slice(packet *pk, int i, f8 t, f8 bound, f8 lanes, search8 q)
+static inline search8 nearest_in_slice(packet *pk, int i, f8 t, f8 bound, f8 lanes, search8 q)
 {
     q.p = _mm256_min_ps(_mm256_max_ps(bound, f8_set(FLT_MIN)), f8_set(FLT_MAX));
     q = nearest_of_kind(KIND_PLANE, pk, i, t, lanes, q);
@@ -305,7 +305,7 @@ static inline f8 step_bound8(f8 d)
 #endif
 }
 
-void march_primary8(packet *pk, hit out[LANES])
+void march_primary(packet *pk, hit out[LANES])
 {
     const ray8 *r = pk->r;
     const reach thr = hit_reach();
@@ -337,7 +337,7 @@ void march_primary8(packet *pk, hit out[LANES])
     for (int j = 0; j < LANES; j++) out[j] = (hit){ids[j], ts[j], counts[j]};
 }
 
-void march_shadow8(packet *pk, float out[LANES])
+void march_shadow(packet *pk, float out[LANES])
 {
     const ray8 *r = pk->r;
     const reach thr = hit_reach();

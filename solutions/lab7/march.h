@@ -47,10 +47,10 @@ void packet_prepare(packet *pk, const tile_shapes *tile, const ray8 *r, reach rc
 /* Marches each ray of the packet from t_min until a distance <= HIT_THRESHOLD(t) (a
  * hit), t >= t_max or MAX_STEPS steps (misses), as stage 6 does, with the same nearest
  * distance at every step; and stops, a miss, where it is done. */
-void march_primary8(packet *pk, hit out[LANES]);
+void march_primary(packet *pk, hit out[LANES]);
 
 /* Quilez's soft shadow along each ray of the packet towards a light at t_max, marched in
  * the same way: 0 when blocked, up to 1 when the light is in full view. */
-void march_shadow8(packet *pk, float out[LANES]);
+void march_shadow(packet *pk, float out[LANES]);
 
 #endif

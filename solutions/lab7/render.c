@@ -61,7 +61,7 @@ static void render_tile(const scene *s, const camera *cam, framebuffer *fb, tile
             }
             packet_prepare(&w->pk, &w->primary, &r, hit_reach());
             hit h[LANES];
-            march_primary8(&w->pk, h);
+            march_primary(&w->pk, h);
             COUNT_PHASE(PHASE_SHADE);
             for (int j = 0; j < LANES; j++) {
                 int k = lane_pixel(px, py, j, tw, th);
@@ -105,7 +105,7 @@ static void render_tile(const scene *s, const camera *cam, framebuffer *fb, tile
                 COUNT_PHASE(PHASE_MARCH);
                 if (r.lanes) {
                     packet_prepare(&w->pk, &w->shadow, &r, shadow_reach());
-                    march_shadow8(&w->pk, res);
+                    march_shadow(&w->pk, res);
                 }
                 for (int j = 0; j < LANES; j++) {
                     int k = lane_pixel(px, py, j, tw, th);
