@@ -17,9 +17,11 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(config, items):
+    """Without STRESS_HEAVY=1 the heavy cases are deselected, not skipped: pytest's summary
+    counts them as "deselected", apart from the skips that mean a missing tool or build."""
     if os.environ.get("STRESS_HEAVY") == "1":
         return
-    skip = pytest.mark.skip(reason="heavy stress case: run `make stress` (STRESS_HEAVY=1)")
-    for item in items:
-        if "heavy" in item.keywords:
-            item.add_marker(skip)
+    heavy = [item for item in items if "heavy" in item.keywords]
+    if heavy:
+        config.hook.pytest_deselected(items=heavy)
+        items[:] = [item for item in items if "heavy" not in item.keywords]
