@@ -2,7 +2,7 @@
 
 usage:
   python -m grader grade [--lab N] [--submission PATH] [--out DIR] [--json FILE] [OPTIONS]
-  python -m grader batch --lab N SUBMISSIONS OUT [OPTIONS]
+  python -m grader batch --lab N SUBMISSIONS OUT [--allow-unsandboxed] [OPTIONS]
   python -m grader gradescope --lab N [-o ZIP]
   python -m grader autograde --lab N [--autograder-root DIR] [OPTIONS]
   python -m grader handout --lab N [-o TAR.GZ]
@@ -14,8 +14,10 @@ grade       grade one submission (default: labs/labN of this checkout, N the lab
             build/grade/labN/) and diff images of wrong pictures. Exit status 0 for OK and
             SLOW, 1 for any other status.
 batch       grade every folder, .zip or .tar.gz in SUBMISSIONS, public and hidden scenes;
-            OUT/grades.csv (resumable), OUT/submissions/NAME/report.json, a summary and
-            OUT/speedups.png.
+            OUT/grades.csv (one row per entry, resumable), OUT/submissions/NAME/report.json,
+            a summary and OUT/speedups.png. Runs as root (the sandbox); without root it
+            refuses unless --allow-unsandboxed, and then every report says so (the same
+            holds for autograde).
 gradescope  build build/gradescope/labN.zip (setup.sh, run_autograder and the grader).
 autograde   what run_autograder runs: grade DIR/submission into DIR/results/results.json
             (DIR: --autograder-root, else $SPHERE_AUTOGRADER_ROOT, else /autograder).
@@ -43,7 +45,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from grader.config import TOLERANCES, Layout, Rules, common_names, load_rules
+from grader.config import TOLERANCES, Layout, Rules, load_rules
 from grader.grade import Settings
 from grader.refs import MissingReference
 
@@ -99,9 +101,11 @@ def parser() -> argparse.ArgumentParser:
     _options(batch, hidden_default=True)
     batch.add_argument("submissions", type=Path)
     batch.add_argument("out", type=Path)
+    batch.add_argument("--allow-unsandboxed", action="store_true")
     auto = sub.add_parser("autograde", add_help=False)
     _options(auto, hidden_default=True)
     auto.add_argument("--autograder-root", type=Path)
+    auto.add_argument("--allow-unsandboxed", action="store_true")
     for name in ("gradescope", "handout"):
         p = sub.add_parser(name, add_help=False)
         p.add_argument("--lab", type=int, required=True)
@@ -138,7 +142,7 @@ def _lab(args: argparse.Namespace, layout: Layout, rules: Rules) -> int:
 def cmd_grade(args: argparse.Namespace, console: Console) -> int:
     from grader import extract, report, sandbox
     from grader.batch import hidden_paths
-    from grader.grade import Session, environment
+    from grader.grade import Session, environment, shadowing_names
 
     layout = Layout.find(args.root)
     rules = load_rules(args.tolerances)
@@ -147,17 +151,20 @@ def cmd_grade(args: argparse.Namespace, console: Console) -> int:
     if not source.exists():
         console.print(f"{source} does not exist (lab {lab} has no starter here yet?)")
         return 2
-    sub = extract.load(source, lab, common_names(layout))
+    sub = extract.load(source, lab, shadowing_names(layout))
     sub.name = str(args.submission or f"labs/lab{lab}")
     out_dir = (args.out or layout.build / "grade" / f"lab{lab}").resolve()
     log = console.log if args.verbose else None
     with sandbox.acquire(hidden_paths(layout)) as box:
         session = Session(layout, rules, lab, settings_of(args), box, joint=True, log=log)
-        with console.status(f"grading lab {lab}: building the starter and references"):
-            session.prepare()
-        with console.status(f"grading {sub.name}: build, tests, pictures, timing"):
-            rep = session.grade(sub, out_dir)
-        rep["environment"] = environment(session)
+        try:
+            with console.status(f"grading lab {lab}: building the starter and references"):
+                session.prepare()
+            with console.status(f"grading {sub.name}: build, tests, pictures, timing"):
+                rep = session.grade(sub, out_dir)
+            rep["environment"] = environment(session)
+        finally:
+            session.close()
     report.print_report(rep, console)
     path = report.write_json(out_dir / "report.json", rep)
     console.print(f"report: {path}", highlight=False)
@@ -175,7 +182,7 @@ def cmd_batch(args: argparse.Namespace, console: Console) -> int:
     rules = load_rules(args.tolerances)
     lab = _lab(args, layout, rules)
     return batch.run(layout, rules, lab, args.submissions, args.out, settings_of(args),
-                     console, args.verbose)
+                     console, args.verbose, args.allow_unsandboxed)
 
 
 def cmd_autograde(args: argparse.Namespace, console: Console) -> int:
@@ -186,7 +193,8 @@ def cmd_autograde(args: argparse.Namespace, console: Console) -> int:
     lab = _lab(args, layout, rules)
     root = args.autograder_root or Path(os.environ.get("SPHERE_AUTOGRADER_ROOT",
                                                        "/autograder"))
-    return gradescope.autograde(layout, rules, lab, root, settings_of(args), console)
+    return gradescope.autograde(layout, rules, lab, root, settings_of(args), console,
+                                args.allow_unsandboxed)
 
 
 def cmd_package(args: argparse.Namespace, console: Console) -> int:
@@ -214,7 +222,10 @@ def cmd_refs(args: argparse.Namespace, console: Console) -> int:
     lab = _lab(args, layout, rules)
     with sandbox.acquire() as box:
         session = Session(layout, rules, lab, settings_of(args), box)
-        session.prepare()
+        try:
+            session.prepare()
+        finally:
+            session.close()
         base = session.trusted.baseline if session.trusted else None
         if args.out and base is not None:
             refs.write_shipped(args.out, session.scenes, base.key, base.render)
@@ -236,9 +247,12 @@ def cmd_calibrate(args: argparse.Namespace, console: Console) -> int:
             if not lab_rules.points["speed"] or layout.solution_dir(lab) is None:
                 continue
             session = Session(layout, rules, lab, settings_of(args), box, joint=False)
-            session.prepare(pictures=False)
-            with console.status(f"lab {lab}: timing the solution against the starter"):
-                measured = session.calibrate()
+            try:
+                session.prepare(pictures=False)
+                with console.status(f"lab {lab}: timing the solution against the starter"):
+                    measured = session.calibrate()
+            finally:
+                session.close()
             speedups = [v["speedup"] for v in measured["scenes"].values()]
             g = score.geomean(speedups)
             target = score.speed_target(g, rules.speed_floor, rules.reference_fraction)

@@ -12,13 +12,22 @@ from typing import Any
 PACKAGE = Path(__file__).resolve().parent
 TOLERANCES = PACKAGE / "tolerances.toml"
 HIDDEN = PACKAGE / "hidden.toml"
-WORK_METRICS = ("march_flops_per_step", "march_sqrt_per_step", "exact_evals_per_step",
-                "mvm_per_step", "bound_evals_per_step", "ymm", "calls")
+# executed instructions (valgrind), see grader/work.py; calls: lab 2's check of the binary
+# (grader/marchcalls.py); ymm: a check of the binary whose instructions must also run
+WORK_METRICS = ("instructions_per_step", "sqrt_per_step", "ymm", "calls")
 STATIC_METRICS = ("ymm", "calls")  # checks of the binary, not ratios of counters
 
 
 def sha256_file(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def grader_digest() -> str:
+    """SHA-256 of the grader's code and rule files: a grade made by other code is stale."""
+    h = hashlib.sha256()
+    for path in sorted(PACKAGE.glob("*.py")) + sorted(PACKAGE.glob("*.toml")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 @dataclass(frozen=True)

@@ -1,11 +1,15 @@
 """Read one submission (a folder, .zip, .tar.gz or .tgz) into memory, safely.
 
 Nothing of an archive is written to disk here: entries are read into memory under limits on
-their number and size, and an entry with an absolute path, a `..` component, a link or a
-device makes the submission INVALID. Of what remains only the *.c and *.h files of the lab
-folder are kept: `labs/labN/` where the submission has one, else the shallowest folder with
-C files. A file named like a file of common/ is ignored (it would shadow it), and so is
-everything else (a Makefile, common/, tests/): the grader builds with its own copies. The
+their number and size (declared and actually decompressed), and an entry with an absolute
+path, a `..` component, a link, a device or a name that is not UTF-8 text makes the
+submission INVALID, as does an archive that cannot be read at all (encrypted, an unsupported
+compression method, corrupt data, ...): `load` never raises. Of what remains only the *.c and
+*.h files of the lab folder are kept: `labs/labN/` where the submission has one, else the
+shallowest folder with C files; their names must be plain (letters, digits, `_`, `.`, `-`). A
+file named like one the build finds on the include path (common/'s, the tests' headers, the
+system headers) is ignored, since it would stand in for it, and so is everything else (a
+Makefile, common/, tests/): the grader builds with its own copies. The
 lab folder's ANSWERS.md (the written questions) is kept beside the sources, as text for
 the instructor: it is never built.
 """
@@ -17,6 +21,7 @@ import gzip
 import hashlib
 import io
 import os
+import re
 import stat
 import tarfile
 import zipfile
@@ -32,6 +37,7 @@ MAX_SOURCES = 64
 # MAX_TOTAL and as much again for their headers and folders.
 MAX_TAR_STREAM = 2 * MAX_TOTAL
 ARCHIVE_SUFFIXES = (".tar.gz", ".tgz", ".zip", ".tar")
+PLAIN_SOURCE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*\.[ch]$")
 
 
 @dataclass
@@ -62,8 +68,16 @@ UNREADABLE = (Unreadable, OSError, zipfile.BadZipFile, tarfile.TarError, EOFErro
               NotImplementedError, UnicodeDecodeError)
 
 
+def display_name(text: str) -> str:
+    """A name as text that can be printed and written anywhere: bytes that are not UTF-8
+    (a file name is bytes) and control characters are escaped."""
+    raw = os.fsencode(text)
+    decoded = raw.decode("utf-8", "backslashreplace")
+    return "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in decoded)
+
+
 def submission_name(entry: Path) -> str:
-    name = entry.name
+    name = display_name(entry.name)
     for suffix in ARCHIVE_SUFFIXES:
         if name.endswith(suffix):
             return name[: -len(suffix)]
@@ -91,6 +105,8 @@ def _safe_name(name: str) -> str:
     if not name:  # zipfile's is_dir() fails on it
         raise Unsafe("an entry without a name")
     _utf8_name(name)
+    if any(not c.isprintable() for c in name):
+        raise Unsafe(f"the name {display_name(name)!r} holds control characters")
     path = PurePosixPath(name.replace("\\", "/"))
     if path.is_absolute() or name.startswith("/"):
         raise Unsafe(f"absolute path {name!r}")
@@ -122,7 +138,7 @@ def _read_folder(root: Path) -> dict[str, bytes]:
         for name in dirs + names:
             full = Path(folder) / name
             info = full.lstat()
-            rel = _utf8_name(str(full.relative_to(root)))
+            rel = _safe_name(str(full.relative_to(root)))
             if stat.S_ISLNK(info.st_mode):
                 raise Unsafe(f"{rel!r} is a symbolic link")
             if stat.S_ISDIR(info.st_mode):
@@ -130,13 +146,19 @@ def _read_folder(root: Path) -> dict[str, bytes]:
             if not stat.S_ISREG(info.st_mode):
                 raise Unsafe(f"{rel!r} is not a regular file")
             budget.take(rel, info.st_size)
-            entries[rel] = full.read_bytes()
+            fd = os.open(full, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+            with os.fdopen(fd, "rb") as handle:
+                data = handle.read(MAX_FILE + 1)
+            if len(data) > MAX_FILE:
+                raise Unsafe(f"{rel!r} grew beyond {MAX_FILE} bytes")
+            entries[rel] = data
     return entries
 
 
 def _read_zip(path: Path) -> dict[str, bytes]:
     entries: dict[str, bytes] = {}
     budget = _Budget()
+    actual = 0
     with zipfile.ZipFile(path) as archive:
         for info in archive.infolist():
             name = _safe_name(info.filename)
@@ -156,6 +178,9 @@ def _read_zip(path: Path) -> dict[str, bytes]:
                 data = handle.read(MAX_FILE + 1)
             if len(data) > MAX_FILE:
                 raise Unsafe(f"{name!r} expands beyond {MAX_FILE} bytes")
+            actual += len(data)
+            if actual > MAX_TOTAL:
+                raise Unsafe(f"more than {MAX_TOTAL} bytes in all (decompressed)")
             entries[name] = data
     return entries
 
@@ -221,8 +246,11 @@ def _lab_folder(entries: dict[str, bytes], lab: int) -> str | None:
     return with_c[0] if with_c else None
 
 
-def load(entry: Path, lab: int, common_names: set[str]) -> Submission:
-    """Read a submission; problems (unsafe or empty) make it INVALID."""
+def load(entry: Path, lab: int, reserved_names: set[str]) -> Submission:
+    """Read a submission; problems (unsafe, unreadable or empty) make it INVALID. Never
+    raises: whatever an entry holds gives a Submission.
+
+    reserved_names: file names the lab folder may not use (they are ignored)."""
     sub = Submission(submission_name(entry))
     try:
         if entry.is_dir():
@@ -232,11 +260,15 @@ def load(entry: Path, lab: int, common_names: set[str]) -> Submission:
         else:
             entries = _read_tar(entry)
     except Unsafe as error:
-        sub.problems.append(f"unsafe submission: {error}")
+        sub.problems.append(f"unsafe submission: {' '.join(str(error).split())}")
         return sub
     except UNREADABLE as error:
         # one line, whatever the library's message holds
         sub.problems.append(f"unreadable submission: {' '.join(str(error).split())}")
+        return sub
+    except Exception as error:  # anything else a library raises on hostile bytes
+        text = " ".join(display_name(str(error)).split())[:200]
+        sub.problems.append(f"unreadable submission: {type(error).__name__}: {text}")
         return sub
     folder = _lab_folder(entries, lab)
     if folder is None:
@@ -246,9 +278,12 @@ def load(entry: Path, lab: int, common_names: set[str]) -> Submission:
     digest = hashlib.sha256()
     for name in sorted(entries):
         path = PurePosixPath(name)
-        keep = (str(path.parent) == folder and path.suffix in (".c", ".h")
-                and path.name not in common_names)
-        if keep:
+        in_lab = str(path.parent) == folder and path.suffix in (".c", ".h")
+        if in_lab and not PLAIN_SOURCE.match(path.name):
+            sub.problems.append(f"{name!r}: a source file's name must be letters, digits, _, "
+                                ". and - only")
+            continue
+        if in_lab and path.name not in reserved_names:
             sub.sources[path.name] = entries[name]
             digest.update(path.name.encode() + b"\0" + entries[name] + b"\0")
         elif str(path.parent) == folder and path.name == "ANSWERS.md":
@@ -256,10 +291,13 @@ def load(entry: Path, lab: int, common_names: set[str]) -> Submission:
             digest.update(b"ANSWERS.md\0" + entries[name] + b"\0")
         else:
             sub.ignored.append(name)
-    if not sub.sources:  # every C file is named like one of common/'s: nothing to grade
+    if not sub.sources and not sub.problems:  # every C file is named like a reserved one
         sub.problems.append(f"no C source files found in {folder} besides those named like "
-                            "common/'s, which the grader ignores")
+                            "common/'s, the tests' or a system header, which the grader "
+                            "ignores")
     if len(sub.sources) > MAX_SOURCES:
         sub.problems.append(f"more than {MAX_SOURCES} source files")
+    if sub.problems:
+        sub.sources = {}
     sub.digest = digest.hexdigest()
     return sub

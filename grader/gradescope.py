@@ -9,10 +9,16 @@ double-precision check of the baseline). Gradescope unpacks it into /autograder/
 hidden scene (shown after the due date), the unit tests, speed and work, each with its
 points, and a leaderboard of speedups. SPHERE_AUTOGRADER_ROOT (or --autograder-root)
 replaces /autograder, for a local run with a fake layout.
+
+Gradescope runs the autograder as root in Docker, without CAP_SYS_ADMIN: no namespaces. So
+before any student code runs, the autograder makes its own folders (the source with the
+solutions and hidden scene seeds, the submission, the results) root-only (0700), probes what
+the sandbox really has, and names every protection it lacks in the results' output.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import time
@@ -24,9 +30,9 @@ from rich.console import Console
 
 from grader import extract, refs, sandbox
 from grader import report as reports
-from grader.batch import hidden_paths
-from grader.config import PACKAGE, Layout, Rules, common_names
-from grader.grade import Session, Settings, environment
+from grader.batch import NOT_ROOT, hidden_paths
+from grader.config import PACKAGE, Layout, Rules
+from grader.grade import Session, Settings, environment, shadowing_names
 from grader.scenes import copy_paper_scenes
 
 SETUP = """#!/usr/bin/env bash
@@ -108,8 +114,11 @@ def _test(name: str, score: float, max_score: float, passed: bool, output: str,
             "visibility": visibility}
 
 
-def results(rep: dict[str, Any], elapsed: float) -> dict[str, Any]:
-    """Gradescope's results.json for a grader report; the tests' scores add up to score."""
+def results(rep: dict[str, Any], elapsed: float, sandbox_lines: list[str] | None = None
+            ) -> dict[str, Any]:
+    """Gradescope's results.json for a grader report; the tests' scores add up to score.
+
+    sandbox_lines: what the sandbox lacked here, shown after the status line."""
     points, maximum = rep["points"], rep["max_points"]
     checks = rep.get("checks", {"pictures": [0, 0], "unit_tests": [0, 0]})
     parts = 1 + (1 if checks["unit_tests"][1] else 0)
@@ -161,7 +170,7 @@ def results(rep: dict[str, Any], elapsed: float) -> dict[str, Any]:
                            next((x for x in lines if x.startswith("work")), "")))
     speedup = (rep.get("speed") or {}).get("geomean_speedup") or 0.0
     output = "\n".join([f"{rep['status']}: {rep['score']:.1f} / {rep['max_score']:g}",
-                        *lines, *(f"- {m}" for m in rep["messages"]
+                        *(sandbox_lines or []), *lines, *(f"- {m}" for m in rep["messages"]
                                   if not m.startswith("hidden"))])
     return {"score": round(rep["score"], 3), "execution_time": int(elapsed),
             "output": output, "visibility": "visible", "stdout_visibility": "hidden",
@@ -171,22 +180,47 @@ def results(rep: dict[str, Any], elapsed: float) -> dict[str, Any]:
                             {"name": "score", "value": rep["score"], "order": "desc"}]}
 
 
+def _root_only(paths: list[Path]) -> None:
+    """Make the autograder's own folders root-only: the sandbox user then cannot read the
+    solutions, the hidden scenes' seeds or the results, even without a mount namespace."""
+    for path in paths:
+        if path.is_dir() and not path.is_symlink() and path.stat().st_uid == 0:
+            os.chmod(path, 0o700)
+
+
+def protection_lines(missing: list[str]) -> list[str]:
+    if not missing:
+        return ["Sandbox: every protection is in place (namespaces, capped tmpfs, "
+                "dedicated user)."]
+    return ["Sandbox: these protections are missing here:", *(f"  - {m}" for m in missing)]
+
+
 def autograde(layout: Layout, rules: Rules, lab: int, root: Path, settings: Settings,
-              console: Console) -> int:
+              console: Console, allow_unsandboxed: bool = False) -> int:
     """Grade root/submission into root/results/results.json."""
     started = time.monotonic()
     out = root / "results"
     out.mkdir(parents=True, exist_ok=True)
     submission = root / "submission"
     try:
-        sub = extract.load(submission, lab, common_names(layout))
+        if os.geteuid() != 0 and not allow_unsandboxed:
+            raise PermissionError(NOT_ROOT)
+        if os.geteuid() == 0:
+            _root_only([root / "source", layout.root, PACKAGE.parent, out, submission])
+        sub = extract.load(submission, lab, shadowing_names(layout))
         sub.name = "submission"
         # what batch grading hides, the same way: the checkouts, ../shared, in and out
         with sandbox.acquire(hidden_paths(layout, out, submission)) as box:
+            missing = box.missing()
+            for line in protection_lines(missing):
+                console.print(line, highlight=False, markup=False)
             session = Session(layout, rules, lab, settings, box, joint=True)
-            session.prepare()
-            rep = session.grade(sub, out / "details")
-            rep["environment"] = environment(session)
+            try:
+                session.prepare()
+                rep = session.grade(sub, out / "details")
+                rep["environment"] = environment(session)
+            finally:
+                session.close()
     except Exception as error:  # the student must still get a results.json
         failure = {"score": 0, "execution_time": int(time.monotonic() - started),
                    "output": f"The autograder failed: {error}. Please tell the staff.",
@@ -194,6 +228,7 @@ def autograde(layout: Layout, rules: Rules, lab: int, root: Path, settings: Sett
         reports.write_json(out / "results.json", failure)
         raise
     reports.write_json(out / "report.json", rep)
-    reports.write_json(out / "results.json", results(rep, time.monotonic() - started))
+    reports.write_json(out / "results.json", results(rep, time.monotonic() - started,
+                                                     protection_lines(missing)))
     reports.print_report(rep, console)
     return 0

@@ -19,6 +19,7 @@ import shutil
 import subprocess
 import tarfile
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 from grader import answers, build, refs
@@ -59,8 +60,11 @@ def excluded(name: str, lab: int) -> bool:
 
 
 def stage(layout: Layout, rules: Rules, lab: int, dest: Path,
-          size: tuple[int, int] | None = None, scenes: list[str] | None = None) -> Path:
-    """Lay the handout out in dest; returns dest. size, scenes: of the shipped references."""
+          size: tuple[int, int] | None = None, scenes: list[str] | None = None,
+          count_size: tuple[int, int] | None = None) -> Path:
+    """Lay the handout out in dest; returns dest. size, scenes: of the shipped references;
+    count_size: the size of the work runs, whose pictures are checked too (every scene is
+    shipped at that size as well: any of them may be timed, --timing-scenes)."""
     root = layout.root
     for name in _listed(layout):
         if excluded(name, lab) or not (root / name).is_file():
@@ -94,6 +98,8 @@ def stage(layout: Layout, rules: Rules, lab: int, dest: Path,
         raise FileNotFoundError("solutions/lab1 is needed to render the references")
     baseline = build.trusted(layout, layout.cache, "solutions/lab1", "solution1",
                              baseline_dir)
+    width, height = count_size or rules.count_size
+    chosen += [replace(s, width=width, height=height) for s in chosen]
     for scene in chosen:  # shipped references must be right as well
         picture = refs.cached_picture(layout.cache, baseline.key, baseline.render, scene)
         refs.check_baseline(layout, layout.cache, scene, picture, rules.tiers["tight"])
@@ -102,13 +108,14 @@ def stage(layout: Layout, rules: Rules, lab: int, dest: Path,
 
 
 def package(layout: Layout, rules: Rules, lab: int, output: Path | None = None,
-            size: tuple[int, int] | None = None, scenes: list[str] | None = None) -> Path:
+            size: tuple[int, int] | None = None, scenes: list[str] | None = None,
+            count_size: tuple[int, int] | None = None) -> Path:
     """Write build/handout/labN.tar.gz (or output); returns its path."""
     output = output or layout.build / "handout" / f"lab{lab}.tar.gz"
     output.parent.mkdir(parents=True, exist_ok=True)
     top = f"sphere-lab{lab}"
     with tempfile.TemporaryDirectory() as tmp:
-        folder = stage(layout, rules, lab, Path(tmp) / top, size, scenes)
+        folder = stage(layout, rules, lab, Path(tmp) / top, size, scenes, count_size)
         partial = output.with_name(f".{output.name}.tmp")
         with tarfile.open(partial, "w:gz") as archive:
             archive.add(folder, arcname=top)

@@ -5,7 +5,9 @@ Each round runs every build once, in the same order. The spread of a build is
 another set of rounds is added, up to `reruns` times, and the scene is then marked unstable
 (its minimum still counts). Times are the grader's own: user + system CPU time of the child
 from wait4 ("cpu"), or the elapsed time of the whole process ("wall"); nothing the program
-prints is used. One machine-wide lock keeps two timing phases from ever running at once.
+prints is used. One machine-wide lock keeps two timing phases from ever running at once: a
+file in the grader's private lock folder (/run/sphere-grader as root), never in a folder a
+sandboxed program could write, opened without following links and never chmod-ed.
 """
 
 from __future__ import annotations
@@ -14,12 +16,11 @@ import contextlib
 import fcntl
 import os
 import statistics
-import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from grader.sandbox import Result
+from grader.sandbox import Result, open_lock, private_lock_dir
 
 
 class RunFailed(Exception):
@@ -50,8 +51,9 @@ class Timing:
         return (statistics.median(values) - low) / low if low > 0 else 0.0
 
     def speedup(self, fast: str, slow: str) -> float:
-        """best(slow) / best(fast): how many times faster `fast` is."""
-        return self.best(slow) / self.best(fast)
+        """best(slow) / best(fast): how many times faster `fast` is (a time of 0, below the
+        clock's resolution, counts as one microsecond)."""
+        return max(self.best(slow), 1e-6) / max(self.best(fast), 1e-6)
 
     def as_dict(self) -> dict[str, object]:
         return {"rounds": self.rounds, "reruns": self.reruns, "unstable": self.unstable,
@@ -65,16 +67,14 @@ Runner = Callable[[], Result]
 
 def lock_path() -> Path:
     return Path(os.environ.get("SPHERE_GRADER_TIMING_LOCK", "")
-                or Path(tempfile.gettempdir()) / "sphere-grader-timing.lock")
+                or private_lock_dir() / "timing.lock")
 
 
 @contextlib.contextmanager
 def exclusive(path: Path | None = None) -> Iterator[None]:
     """Hold the machine-wide timing lock for the duration of the block."""
     target = path or lock_path()
-    with open(target, "a+") as handle:
-        with contextlib.suppress(PermissionError):
-            os.chmod(target, 0o666)
+    with open_lock(target) as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)
         try:
             yield

@@ -15,8 +15,10 @@ refuses a scene where float is not enough for the baseline (one far from the ori
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -45,8 +47,9 @@ class BadBaseline(ValueError):
 
 
 def render_trusted(render: Path, scene: Scene, out: Path, timeout: float = 600) -> None:
-    """Render a scene with a trusted build into out (a .ppm)."""
-    tmp = out.with_name(f".{out.name}.tmp.ppm")
+    """Render a scene with a trusted build into out (a .ppm). The temporary file is the
+    process's own, so that two graders sharing a cache never collide."""
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.{threading.get_ident()}.tmp.ppm")
     run = subprocess.run([str(render), str(scene.path), "-W", str(scene.width), "-H",
                           str(scene.height), "-o", str(tmp)], capture_output=True, text=True,
                          timeout=timeout, check=False)

@@ -1,21 +1,28 @@
 """Run untrusted programs (a submission's build, tests and renderer) so they cannot hurt.
 
-Every process runs
-- as an unprivileged user from a small pool (`sphere-grader`, `sphere-grader2`, ...), created
-  with useradd when missing, when the grader runs as root; otherwise as the grader's own user,
-  with a warning (fine for a student grading their own code, not for untrusted code);
-- in a new session, so a timeout kills its whole process group, and afterwards every process of
-  the sandbox user is killed, so nothing it started survives the run;
-- with resource limits set before exec: RLIMIT_CPU, RLIMIT_AS, RLIMIT_FSIZE, RLIMIT_NPROC (per
-  user, so a fork bomb stops at the limit), RLIMIT_NOFILE, and no core files;
-- with an environment holding PATH only;
-- pinned to one CPU where the affinity mask allows (os.sched_setaffinity in the child);
-- where the kernel allows it (root), in its own mount namespace with an empty, unreadable tmpfs
-  over each hidden folder (the checkouts, solutions, other submissions, outputs) and a fresh
-  tmpfs over /tmp, /var/tmp and /dev/shm, with only the sandbox's own folder (`base`) bound
-  back; the grader's private cache is also 0700 root, unreadable even without the namespace.
-Everything a sandboxed program needs (its tree, its scene, the trusted binaries it is timed
-against) therefore lives under `Sandbox.base`.
+Every run gets a workspace of its own, made fresh from trusted inputs, and gives back only the
+files the grader asks for. The process runs
+- as an unprivileged user from a small pool (`sphere-grader`, `sphere-grader2`, ...; created
+  with useradd when missing) when the grader runs as root; otherwise as the grader's own user,
+  and the report says it was not sandboxed;
+- where the kernel allows (root with CAP_SYS_ADMIN), in new mount, PID, network, IPC and UTS
+  namespaces, inside a root file system of its own: /usr, /etc (read-only) and the /bin, /lib
+  links, a /dev of six devices, a fresh /proc that shows only the run's own processes, and a
+  /tmp that is a fresh tmpfs capped in bytes and files (the workspace: /tmp/work, with the
+  trusted programs read-only in /tmp/bin). Nothing else of the machine is visible, and
+  everything the run wrote is gone when it ends;
+- without those namespaces (Gradescope's Docker), in a fresh folder on disk that root made:
+  files are protected by their permissions only, and after each run the grader removes what
+  the user left in the world-writable folders and its System V IPC objects;
+- with resource limits: RLIMIT_CPU, RLIMIT_AS, RLIMIT_FSIZE, RLIMIT_NPROC (per user, so a fork
+  bomb stops at the limit), RLIMIT_NOFILE, no core files; with PATH as its only environment
+  variable; pinned to one CPU; in a session of its own, whose processes (and every other
+  process of the sandbox user) are killed when the run ends.
+A trusted helper process (root, forked from the grader) sets the workspace up, waits for the
+program, measures it (wait4 of the program alone) and, once no process of the sandbox user is
+left, reads the requested files with openat and O_NOFOLLOW from the workspace's directory
+descriptor (regular files owned by the sandbox user only) and hands them over. The grader
+itself never opens a path inside a folder the sandbox user could write.
 """
 
 from __future__ import annotations
@@ -26,15 +33,18 @@ import ctypes.util
 import fcntl
 import os
 import pwd
-import resource
+import resource  # loaded before any child runs: os.wait4 needs it, and a child cannot
+# import anything once its root has changed
 import shutil
 import signal
+import stat
+import struct
 import subprocess
 import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -43,18 +53,33 @@ USER_POOL = ("sphere-grader", "sphere-grader2", "sphere-grader3", "sphere-grader
 SPARE_UID = 1_900_000_000  # the pool's fallback uids when useradd is impossible
 SAFE_PATH = "/usr/local/bin:/usr/bin:/bin"
 OUTPUT_CAP = 1 << 20  # bytes of stdout and stderr kept from one run
+LOCK_DIR = Path("/run/sphere-grader")  # root's locks: not in a world-writable folder
+NO_NAMESPACE = "SPHERE_GRADER_NO_NAMESPACE"  # "1": run as where namespaces are refused
+# World-writable folders: without a mount namespace a run could keep state in them, so what
+# the sandbox user left there is removed after every run.
+SHARED_WRITABLE = ("/tmp", "/var/tmp", "/dev/shm", "/run/lock", "/dev/mqueue")
 
-_CLONE_NEWNS = 0x00020000
-_MS_NOSUID, _MS_NODEV, _MS_NOEXEC = 2, 4, 8
-_MS_REC, _MS_PRIVATE = 16384, 1 << 18
-_PR_SET_CHILD_SUBREAPER = 36
+_CLONE_NEWNS, _CLONE_NEWUTS, _CLONE_NEWIPC = 0x00020000, 0x04000000, 0x08000000
+_CLONE_NEWPID, _CLONE_NEWNET = 0x20000000, 0x40000000
+NAMESPACES = {"mount": _CLONE_NEWNS, "pid": _CLONE_NEWPID, "network": _CLONE_NEWNET,
+              "ipc": _CLONE_NEWIPC, "uts": _CLONE_NEWUTS}
+_MS_RDONLY, _MS_NOSUID, _MS_NODEV, _MS_NOEXEC = 1, 2, 4, 8
+_MS_REMOUNT, _MS_BIND, _MS_REC, _MS_PRIVATE = 32, 4096, 16384, 1 << 18
+_MNT_DETACH = 2
+_SYS_PIVOT_ROOT = 155  # x86-64
+_PR_SET_PDEATHSIG, _PR_SET_CHILD_SUBREAPER = 1, 36
+_DEVICES = (b"null", b"zero", b"full", b"random", b"urandom", b"tty")
+_RECORD = struct.Struct("<iqqqq")  # wait status, utime us, stime us, maxrss kB, file count
 
 _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+_libc.syscall.restype = ctypes.c_long
 
 
 @dataclass(frozen=True)
 class Limits:
-    """Resource limits of one run; wall_s is enforced by the grader, the rest by the kernel."""
+    """Resource limits of one run; wall_s is enforced by the grader, the rest by the kernel.
+
+    disk_bytes and inodes cap the run's writable file system (the workspace tmpfs)."""
 
     wall_s: float = 60.0
     cpu_s: int = 60
@@ -62,11 +87,32 @@ class Limits:
     file_bytes: int = 256 << 20
     processes: int = 64
     open_files: int = 256
+    disk_bytes: int = 512 << 20
+    inodes: int = 8192
+
+
+@dataclass
+class Workspace:
+    """What one run starts with, and what it gives back.
+
+    The run's current folder is `work/`; `programs` are trusted executables shown read-only as
+    `../bin/NAME`. `files` are written into work/ and `trusted` (files or folders of the
+    grader's pristine copy) shown there, all root-owned and read-only. `writable` are the
+    folders under work/ that belong to the sandbox user ("." is work/ itself). `collect` are
+    the files under work/ the grader gets back (regular files only, at most collect_bytes).
+    """
+
+    files: dict[str, bytes] = field(default_factory=dict)
+    trusted: dict[str, Path] = field(default_factory=dict)
+    programs: dict[str, Path] = field(default_factory=dict)
+    writable: tuple[str, ...] = (".",)
+    collect: tuple[str, ...] = ()
+    collect_bytes: int = 64 << 20
 
 
 @dataclass
 class Result:
-    """What one run did. cpu_s is user + system time of the process and its waited children."""
+    """What one run did. cpu_s is user + system time of the program and its waited children."""
 
     argv: list[str]
     returncode: int | None
@@ -77,6 +123,9 @@ class Result:
     max_rss_kb: int
     stdout: str
     stderr: str
+    files: dict[str, bytes] = field(default_factory=dict)
+    missing: dict[str, str] = field(default_factory=dict)  # collected file -> why it is not
+    error: str = ""  # the sandbox itself failed (no status from the helper)
 
     @property
     def ok(self) -> bool:
@@ -86,10 +135,15 @@ class Result:
         """A few words on how the run ended: 'exit status 1', 'killed by SIGSEGV', ..."""
         if self.timed_out:
             return f"timed out after {self.wall_s:.1f} s"
+        if self.error:
+            return f"could not be run: {self.error}"
         if self.signal is not None:
             if self.signal == signal.SIGXCPU:
                 return "ran out of CPU time (SIGXCPU)"
-            return f"killed by {signal.Signals(self.signal).name}"
+            try:
+                return f"killed by {signal.Signals(self.signal).name}"
+            except ValueError:
+                return f"killed by signal {self.signal}"
         return f"exit status {self.returncode}"
 
 
@@ -128,153 +182,603 @@ def user_tasks(uid: int) -> int:
     return count
 
 
-def _lock_dir() -> Path:
-    path = Path(tempfile.gettempdir()) / "sphere-grader-locks"
-    path.mkdir(mode=0o700, exist_ok=True)
+# ---- locks -------------------------------------------------------------------------------
+
+def private_lock_dir() -> Path:
+    """The folder of the grader's lock files: /run/sphere-grader as root, else a folder of
+    the user's own under the temporary folder. Refused unless it is a real folder of the
+    grader's user that nobody else can write (a planted link or folder is not used)."""
+    fallback = Path(tempfile.gettempdir()) / f"sphere-grader-{os.geteuid()}"
+    path = LOCK_DIR if os.geteuid() == 0 else fallback
+    try:
+        with contextlib.suppress(FileExistsError):
+            os.mkdir(path, 0o700)
+    except OSError:  # no /run here (a bare container): root's own folder in /tmp then
+        path = fallback
+        with contextlib.suppress(FileExistsError):
+            os.mkdir(path, 0o700)
+    info = os.lstat(path)
+    if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.geteuid() or info.st_mode & 0o022:
+        raise PermissionError(f"{path}: not a folder of uid {os.geteuid()} that only it can "
+                              "write; refusing to keep locks there")
     return path
 
 
-PRIVATE_TMP = (b"/tmp", b"/var/tmp", b"/dev/shm")  # world-writable: a fresh tmpfs each run
-_MS_BIND = 4096
+def _legacy_lock(name: str) -> TextIO | None:
+    """Graders of earlier versions lock the pool in /tmp/sphere-grader-locks; while one may
+    still run on this machine the same lock is held too, where it is a root-owned 0700 folder
+    (so that no sandbox user could have planted it)."""
+    folder = Path("/tmp/sphere-grader-locks")  # where they keep it, whatever our TMPDIR
+    try:
+        info = os.lstat(folder)
+    except FileNotFoundError:
+        return None
+    if not stat.S_ISDIR(info.st_mode) or info.st_uid != 0 or info.st_mode & 0o077:
+        return None
+    try:
+        fd = os.open(folder / f"{name}.lock", os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o600)
+    except OSError:
+        return None
+    return os.fdopen(fd, "r+")
 
 
-def _mount(source: bytes, target: bytes, kind: bytes | None, flags: int,
-           options: bytes | None) -> None:
-    if _libc.mount(source, target, kind, flags, options) != 0:
-        raise OSError(ctypes.get_errno(), f"mount {source!r} on {target!r}")
+def open_lock(path: Path) -> TextIO:
+    """A lock file, opened without following a link and without changing its mode."""
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
+    return os.fdopen(fd, "r+")
 
 
-def _enter_namespace(hidden: Sequence[bytes], keep: bytes | None) -> None:
-    """In the child: a private mount namespace.
+def _lock_pool_user() -> tuple[list[TextIO], int]:
+    """Hold the lock of the first free user of the pool; wait for the first when all are busy."""
+    folder = private_lock_dir()
+    for index, name in enumerate(USER_POOL):
+        handle = open_lock(folder / f"{name}.lock")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.close()
+            continue
+        legacy = _legacy_lock(name)
+        if legacy is not None:
+            try:
+                fcntl.flock(legacy, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                legacy.close()
+                handle.close()
+                continue
+        return [h for h in (handle, legacy) if h is not None], index
+    handle = open_lock(folder / f"{USER_POOL[0]}.lock")
+    fcntl.flock(handle, fcntl.LOCK_EX)
+    legacy = _legacy_lock(USER_POOL[0])
+    if legacy is not None:
+        fcntl.flock(legacy, fcntl.LOCK_EX)
+    return [h for h in (handle, legacy) if h is not None], 0
 
-    An empty mode-000 tmpfs covers each hidden folder; /tmp, /var/tmp and /dev/shm become
-    fresh empty tmpfs (gone when the run ends), with `keep` (the sandbox folder, under /tmp)
-    bound back at its place.
-    """
-    if _libc.unshare(_CLONE_NEWNS) != 0:
-        raise OSError(ctypes.get_errno(), "unshare(CLONE_NEWNS)")
-    _mount(b"none", b"/", None, _MS_REC | _MS_PRIVATE, None)
-    kept = os.open(keep, os.O_PATH | os.O_DIRECTORY) if keep else None
-    for path in hidden:
-        _mount(b"tmpfs", path, b"tmpfs", _MS_NOSUID | _MS_NODEV | _MS_NOEXEC,
-               b"size=4k,mode=000")
-    for path in PRIVATE_TMP:
-        if os.path.isdir(path):
-            _mount(b"tmpfs", path, b"tmpfs", _MS_NOSUID | _MS_NODEV,
-                   b"size=512m,mode=1777")
-    if keep and kept is not None:
-        os.makedirs(keep, mode=0o711, exist_ok=True)
-        _mount(f"/proc/self/fd/{kept}".encode(), keep, None, _MS_BIND | _MS_REC, None)
-        os.close(kept)
+
+# ---- the child side: everything below runs in the forked helper, before exec --------------
+# It may not import anything (after pivot_root the Python library is out of sight) and uses
+# only os, ctypes and data prepared by the grader.
+
+def _check(ret: int, what: str) -> None:
+    if ret != 0:
+        raise OSError(ctypes.get_errno(), what)
+
+
+def _mount(source: bytes | None, target: bytes, kind: bytes | None, flags: int,
+           options: bytes | None = None) -> None:
+    _check(_libc.mount(source, target, kind, flags, options), f"mount {target!r}")
+
+
+def _bind(source: bytes, target: bytes, exec_ok: bool) -> None:
+    """A read-only bind of source (a file or a folder) on target."""
+    _mount(source, target, None, _MS_BIND | _MS_REC)
+    flags = _MS_BIND | _MS_REMOUNT | _MS_RDONLY | _MS_NOSUID | _MS_NODEV
+    _mount(None, target, None, flags | (0 if exec_ok else _MS_NOEXEC))
+
+
+@dataclass
+class _Plan:
+    """Everything the helper needs, prepared (as bytes) by the grader before the fork."""
+
+    namespaces: int
+    newroot: bytes            # namespace: the empty folder that becomes the run's root
+    root: bytes               # the workspace as the grader made it (no namespace)
+    hidden: list[bytes]       # folders to cover inside the bound system folders
+    system: list[tuple[bytes, bytes | None]]  # (name, link target) of / entries shown
+    files: list[tuple[bytes, bytes, int]]   # (path under work, data, mode)
+    trusted: list[tuple[bytes, bytes, bool]]  # (path under work, source, is folder)
+    programs: list[tuple[bytes, bytes]]     # (name under bin, source)
+    folders: list[bytes]      # root-owned folders under work (parents of files)
+    writable: list[bytes]     # user-owned folders under work ("." for work itself)
+    collect: list[bytes]
+    collect_bytes: int
+    disk_bytes: int
+    inodes: int
+    uid: int
+    gid: int
+    dedicated: bool
+    cpu: int | None
+    limits: list[tuple[int, int]]
+    result_fd: int
+
+
+def _write_file(dirfd: int, name: bytes, data: bytes, mode: int) -> None:
+    fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, mode,
+                 dir_fd=dirfd)
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+        os.fchmod(fd, mode)
+    finally:
+        os.close(fd)
+
+
+def _makedirs(dirfd: int, path: bytes, mode: int) -> None:
+    parts = [p for p in path.split(b"/") if p and p != b"."]
+    fd = os.dup(dirfd)
+    try:
+        for part in parts:
+            with contextlib.suppress(FileExistsError):
+                os.mkdir(part, mode, dir_fd=fd)
+            nxt = os.open(part, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW, dir_fd=fd)
+            os.close(fd)
+            fd = nxt
+    finally:
+        os.close(fd)
+
+
+def _copy_into(dirfd: int, name: bytes, source: bytes, mode: int) -> None:
+    """Copy a trusted file (no namespace: no bind mounts) as root, read-only."""
+    with open(source, "rb") as handle:
+        _write_file(dirfd, name, handle.read(), mode)
+
+
+def _copy_tree_into(dirfd: int, name: bytes, source: bytes) -> None:
+    with contextlib.suppress(FileExistsError):
+        os.mkdir(name, 0o755, dir_fd=dirfd)
+    fd = os.open(name, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW, dir_fd=dirfd)
+    try:
+        for entry in os.scandir(source):
+            if entry.is_symlink():
+                continue
+            if entry.is_dir():
+                _copy_tree_into(fd, os.fsencode(entry.name), os.fsencode(entry.path))
+            elif entry.is_file():
+                exe = entry.stat().st_mode & 0o111
+                _copy_into(fd, os.fsencode(entry.name), os.fsencode(entry.path),
+                           0o555 if exe else 0o444)
+    finally:
+        os.close(fd)
+
+
+def _stage(plan: _Plan, rootfd: int, use_binds: bool) -> None:
+    """Build bin/ and work/ in the workspace (rootfd): root-owned, read-only inputs."""
+    os.mkdir(b"bin", 0o755, dir_fd=rootfd)
+    os.mkdir(b"work", 0o755, dir_fd=rootfd)
+    binfd = os.open(b"bin", os.O_RDONLY | os.O_DIRECTORY, dir_fd=rootfd)
+    work = os.open(b"work", os.O_RDONLY | os.O_DIRECTORY, dir_fd=rootfd)
+    try:
+        for name, source in plan.programs:
+            if use_binds:
+                _write_file(binfd, name, b"", 0o755)
+            else:
+                _copy_into(binfd, name, source, 0o555)
+        for folder in plan.folders:
+            _makedirs(work, folder, 0o755)
+        for path, data, mode in plan.files:
+            _write_file(work, path, data, mode)
+        for path, source, is_dir in plan.trusted:
+            if use_binds:
+                if is_dir:
+                    os.mkdir(path, 0o755, dir_fd=work)
+                else:
+                    _write_file(work, path, b"", 0o444)
+            elif is_dir:
+                _copy_tree_into(work, path, source)
+            else:
+                _copy_into(work, path, source, 0o444)
+        for folder in plan.writable:
+            if folder != b".":
+                _makedirs(work, folder, 0o755)
+            target = work if folder == b"." else os.open(
+                folder, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW, dir_fd=work)
+            try:
+                os.fchmod(target, 0o700)
+                if plan.dedicated:
+                    os.fchown(target, plan.uid, plan.gid)
+            finally:
+                if target != work:
+                    os.close(target)
+    finally:
+        os.close(binfd)
+        os.close(work)
+
+
+def _new_root(plan: _Plan) -> int:
+    """Namespace: mount the run's root at plan.newroot, pivot into it; returns /tmp's fd."""
+    top = plan.newroot
+    _mount(b"tmpfs", top, b"tmpfs", _MS_NOSUID | _MS_NODEV, b"size=1m,nr_inodes=256,mode=0755")
+    for name, link in plan.system:
+        target = top + b"/" + name
+        if link is not None:
+            os.symlink(link, target)
+        else:
+            os.mkdir(target, 0o755)
+            _bind(b"/" + name, target, True)
+    for path in plan.hidden:  # a hidden folder inside a bound one: covered, empty
+        _mount(b"tmpfs", top + path, b"tmpfs", _MS_NOSUID | _MS_NODEV | _MS_NOEXEC,
+               b"size=4k,nr_inodes=2,mode=000")
+    os.mkdir(top + b"/dev", 0o755)
+    _mount(b"tmpfs", top + b"/dev", b"tmpfs", _MS_NOSUID | _MS_NOEXEC,
+           b"size=64k,nr_inodes=64,mode=0755")
+    devfd = os.open(top + b"/dev", os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        for name in _DEVICES:
+            if os.path.exists(b"/dev/" + name):
+                _write_file(devfd, name, b"", 0o666)
+                _mount(b"/dev/" + name, top + b"/dev/" + name, None, _MS_BIND)
+    finally:
+        os.close(devfd)
+    for name, link in ((b"fd", b"/proc/self/fd"), (b"stdin", b"/proc/self/fd/0"),
+                       (b"stdout", b"/proc/self/fd/1"), (b"stderr", b"/proc/self/fd/2")):
+        os.symlink(link, top + b"/dev/" + name)
+    os.mkdir(top + b"/dev/shm", 0o755)
+    _mount(b"tmpfs", top + b"/dev/shm", b"tmpfs", _MS_NOSUID | _MS_NODEV | _MS_NOEXEC,
+           b"size=16m,nr_inodes=64,mode=1777")
+    os.mkdir(top + b"/proc", 0o555)
+    os.mkdir(top + b"/tmp", 0o755)
+    _mount(b"tmpfs", top + b"/tmp", b"tmpfs", _MS_NOSUID | _MS_NODEV | _MS_NOEXEC,
+           b"size=%d,nr_inodes=%d,mode=1777" % (plan.disk_bytes, plan.inodes))
+    rootfd = os.open(top + b"/tmp", os.O_RDONLY | os.O_DIRECTORY)
+    _stage(plan, rootfd, True)
+    for name, source in plan.programs:
+        _bind(source, top + b"/tmp/bin/" + name, True)
+    for path, source, _is_dir in plan.trusted:
+        _bind(source, top + b"/tmp/work/" + path, False)
+    os.mkdir(top + b"/.old", 0o700)
+    _check(_libc.syscall(_SYS_PIVOT_ROOT, top, top + b"/.old"), "pivot_root")
+    os.chdir(b"/")
+    _check(_libc.umount2(b"/.old", _MNT_DETACH), "umount the old root")
+    os.rmdir(b"/.old")
+    _mount(None, b"/", None, _MS_BIND | _MS_REMOUNT | _MS_RDONLY | _MS_NOSUID | _MS_NODEV)
+    return rootfd
+
+
+def _kill_user(uid: int, gid: int) -> None:
+    """Kill every process of uid (a no-namespace run may leave some), from a child as uid."""
+    for _ in range(50):
+        pid = os.fork()
+        if pid == 0:
+            try:
+                os.setgroups([])
+                os.setgid(gid)
+                os.setuid(uid)
+                os.kill(-1, signal.SIGKILL)
+            finally:
+                os._exit(0)
+        os.waitpid(pid, 0)
+        alive = False
+        for entry in os.listdir(b"/proc"):
+            if entry.isdigit():
+                try:
+                    if os.stat(b"/proc/" + entry).st_uid == uid:
+                        alive = True
+                        break
+                except OSError:
+                    pass
+        if not alive:
+            return
+
+
+def _read_at(workfd: int, path: bytes, cap: int, uid: int | None) -> tuple[bytes | None, str]:
+    """The bytes of work/path, walking from workfd without following any link."""
+    parts = [p for p in path.split(b"/") if p and p != b"."]
+    if not parts or b".." in parts:
+        return None, "not a plain relative path"
+    fd = os.dup(workfd)
+    try:
+        for part in parts[:-1]:
+            try:
+                nxt = os.open(part, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW, dir_fd=fd)
+            except OSError as error:
+                return None, f"{part.decode(errors='replace')}: {error.strerror}"
+            os.close(fd)
+            fd = nxt
+        try:
+            file_fd = os.open(parts[-1], os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK,
+                              dir_fd=fd)
+        except OSError as error:
+            return None, error.strerror or "cannot open"
+        try:
+            info = os.fstat(file_fd)
+            if not stat.S_ISREG(info.st_mode):
+                return None, "not a regular file"
+            if uid is not None and info.st_uid != uid:
+                return None, "not written by the run"
+            if info.st_nlink != 1:
+                return None, "a hard link"
+            if info.st_size > cap:
+                return None, f"{info.st_size} bytes, more than {cap}"
+            chunks = []
+            left = cap + 1
+            while left > 0:
+                chunk = os.read(file_fd, min(left, 1 << 20))
+                if not chunk:
+                    break
+                chunks.append(chunk)
+                left -= len(chunk)
+            data = b"".join(chunks)
+            if len(data) > cap:
+                return None, f"more than {cap} bytes"
+            return data, ""
+        finally:
+            os.close(file_fd)
+    finally:
+        os.close(fd)
+
+
+def _helper(plan: _Plan, program: int, rootfd: int) -> None:
+    """The helper after the fork: wait for the program, measure it, hand back its files."""
+    low = 3  # close the rest, Popen's error pipe among them: Popen returns at the exec
+    for fd in sorted({plan.result_fd, rootfd}):
+        os.closerange(low, fd)
+        low = fd + 1
+    os.closerange(low, 1 << 16)
+    _, status, usage = os.wait4(program, 0)
+    if not plan.namespaces and plan.dedicated:
+        _kill_user(plan.uid, plan.gid)
+    out = [_RECORD.pack(status, int(usage.ru_utime * 1e6), int(usage.ru_stime * 1e6),
+                        int(usage.ru_maxrss), len(plan.collect))]
+    work = os.open(b"work", os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW, dir_fd=rootfd)
+    try:
+        for path in plan.collect:
+            data, why = _read_at(work, path, plan.collect_bytes,
+                                 plan.uid if plan.dedicated else None)
+            body = data if data is not None else why.encode()
+            out.append(struct.pack("<iiq", len(path), 0 if data is not None else 1,
+                                   len(body)) + path + body)
+    finally:
+        os.close(work)
+    for chunk in out:
+        view = memoryview(chunk)
+        while view:
+            view = view[os.write(plan.result_fd, view):]
+
+
+def _child(plan: _Plan) -> None:
+    """preexec_fn: runs in the forked child; the program execs in a grandchild."""
+    rootfd = -1
+    if plan.namespaces:
+        _check(_libc.unshare(plan.namespaces), "unshare")
+        _mount(b"none", b"/", None, _MS_REC | _MS_PRIVATE)
+        rootfd = _new_root(plan)
+    else:
+        rootfd = os.open(plan.root, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+        _stage(plan, rootfd, False)
+    pid = os.fork()
+    if pid != 0:
+        try:
+            _helper(plan, pid, rootfd)
+        finally:
+            os._exit(0)
+    # the program: PID 1 of its namespace, if any
+    os.close(plan.result_fd)
+    if plan.namespaces & _CLONE_NEWPID:
+        _mount(b"proc", b"/proc", b"proc", _MS_NOSUID | _MS_NODEV | _MS_NOEXEC)
+    os.fchdir(rootfd)
+    os.chdir(b"work")
+    os.close(rootfd)
+    if plan.cpu is not None:
+        os.sched_setaffinity(0, {plan.cpu})
+    for kind, value in plan.limits:
+        resource.setrlimit(kind, (value, value + 1 if kind == resource.RLIMIT_CPU else value))
+    os.umask(0o077)
+    if plan.dedicated:
+        os.setgroups([])
+        os.setgid(plan.gid)
+        os.setuid(plan.uid)
+        _libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+
+
+# ---- the grader side ---------------------------------------------------------------------
+
+def _system_entries() -> list[tuple[bytes, bytes | None]]:
+    """The / entries a run sees: /usr and /etc bound read-only, /bin, /lib... as on the
+    host (links where the host has links, bound folders otherwise)."""
+    entries: list[tuple[bytes, bytes | None]] = []
+    for name in ("usr", "etc", "bin", "sbin", "lib", "lib32", "lib64", "libx32"):
+        path = "/" + name
+        if os.path.islink(path):
+            entries.append((name.encode(), os.fsencode(os.readlink(path))))
+        elif os.path.isdir(path):
+            entries.append((name.encode(), None))
+    return entries
+
+
+def _parse_result(data: bytes) -> tuple[tuple[int, float, float, int] | None,
+                                        dict[str, bytes], dict[str, str]]:
+    if len(data) < _RECORD.size:
+        return None, {}, {}
+    status, utime, stime, maxrss, count = _RECORD.unpack_from(data)
+    pos = _RECORD.size
+    got: dict[str, bytes] = {}
+    missing: dict[str, str] = {}
+    head = struct.Struct("<iiq")
+    for _ in range(count):
+        if pos + head.size > len(data):
+            break
+        length, failed, size = head.unpack_from(data, pos)
+        pos += head.size
+        name = data[pos:pos + length].decode()
+        pos += length
+        body = data[pos:pos + size]
+        pos += size
+        if failed:
+            missing[name] = body.decode(errors="replace")
+        else:
+            got[name] = body
+    return (status, utime / 1e6, stime / 1e6, maxrss), got, missing
 
 
 @dataclass
 class Sandbox:
-    """Runs commands under one identity with the limits and hiding described above."""
+    """Runs commands under one identity with the limits and isolation described above."""
 
     identity: Identity
     base: Path
+    namespaces: tuple[str, ...] = ()
     hidden: list[Path] = field(default_factory=list)
-    namespace: bool = False
     cpu: int | None = None
     notes: list[str] = field(default_factory=list)
+    exposed: list[str] = field(default_factory=list)  # hidden paths the user can read
+    runs: int = 0
+
+    @property
+    def namespace(self) -> bool:
+        return "mount" in self.namespaces
+
+    def protections(self) -> dict[str, bool]:
+        ns = set(self.namespaces)
+        return {"dedicated_user": self.identity.dedicated,
+                "private_root": "mount" in ns, "capped_tmpfs": "mount" in ns,
+                "network_namespace": "network" in ns, "pid_namespace": "pid" in ns,
+                "ipc_namespace": "ipc" in ns, "hidden_folders_unreadable": not self.exposed}
+
+    def missing(self) -> list[str]:
+        """Each protection this sandbox lacks, in a sentence."""
+        have = self.protections()
+        why = {
+            "dedicated_user": "not root: submissions run as the grader's own user (no "
+                              "sandbox: they can change the grader's files)",
+            "private_root": "no mount namespace: runs see the machine's files with their "
+                            "permissions, and /tmp, /var/tmp, /dev/shm and /run/lock are "
+                            "shared (emptied of the sandbox user's files after each run)",
+            "capped_tmpfs": "no capped file system: only RLIMIT_FSIZE limits what a run "
+                            "writes (per file), not the number of files",
+            "network_namespace": "no network namespace: runs can reach the network",
+            "pid_namespace": "no PID namespace: runs can see the machine's processes",
+            "ipc_namespace": "no IPC namespace: System V IPC is shared (the sandbox user's "
+                             "objects are removed after each run)",
+            "hidden_folders_unreadable": "readable by submissions: " + ", ".join(
+                self.exposed)}
+        return [why[k] for k, ok in have.items() if not ok]
 
     def describe(self) -> dict[str, object]:
         return {"user": self.identity.name, "uid": self.identity.uid,
-                "dedicated_user": self.identity.dedicated, "mount_namespace": self.namespace,
+                "dedicated_user": self.identity.dedicated, "sandboxed":
+                self.identity.dedicated, "namespaces": list(self.namespaces),
+                "mount_namespace": self.namespace, "private_tmp": self.namespace,
+                "protections": self.protections(), "missing": self.missing(),
                 "hidden": [str(p) for p in self.hidden], "cpu": self.cpu,
-                "private_tmp": self.namespace, "base": str(self.base),
-                "notes": list(self.notes)}
+                "base": str(self.base), "notes": list(self.notes)}
 
-    def own(self, path: Path, mode: int = 0o700) -> Path:
-        """Make path (a folder, created if missing) belong to the sandbox user."""
-        path.mkdir(parents=True, exist_ok=True)
-        if self.identity.dedicated:
-            os.chown(path, self.identity.uid, self.identity.gid)
-        os.chmod(path, mode)
-        return path
+    def _limits(self, limits: Limits, nproc: int) -> list[tuple[int, int]]:
+        res = resource
+        return [(res.RLIMIT_CPU, limits.cpu_s), (res.RLIMIT_AS, limits.memory_bytes),
+                (res.RLIMIT_FSIZE, limits.file_bytes), (res.RLIMIT_NOFILE, limits.open_files),
+                (res.RLIMIT_CORE, 0), (res.RLIMIT_NPROC, nproc)]
 
-    def own_tree(self, path: Path) -> None:
-        """Give a copied tree to the sandbox user (folders 0700, files 0600 or 0700)."""
-        for folder, dirs, files in os.walk(path):
-            for name in dirs + files:
-                target = os.path.join(folder, name)
-                if os.path.islink(target):
-                    os.unlink(target)
-                    continue
-                if self.identity.dedicated:
-                    os.chown(target, self.identity.uid, self.identity.gid)
-        if self.identity.dedicated:
-            os.chown(path, self.identity.uid, self.identity.gid)
-        os.chmod(path, 0o700)
+    def _plan(self, ws: Workspace, limits: Limits, nproc: int, root: Path | None,
+              result_fd: int) -> _Plan:
+        enc = os.fsencode
+        folders: set[bytes] = set()
+        for path in [*ws.files, *ws.trusted]:
+            parent = os.path.dirname(path)
+            if parent:
+                folders.add(enc(parent))
+        hidden = []
+        if self.namespaces:
+            shown = [b"/" + name for name, link in _system_entries() if link is None]
+            for path in self.hidden:
+                p = enc(path)
+                if any(p == s or p.startswith(s + b"/") for s in shown):
+                    hidden.append(p)
+        return _Plan(
+            namespaces=sum(NAMESPACES[n] for n in self.namespaces),
+            newroot=enc(self.base), root=enc(root) if root else b"", hidden=hidden,
+            system=_system_entries(),
+            files=[(enc(k), v, 0o444) for k, v in ws.files.items()],
+            trusted=[(enc(k), enc(v), v.is_dir()) for k, v in ws.trusted.items()],
+            programs=[(enc(k), enc(v)) for k, v in ws.programs.items()],
+            folders=sorted(folders), writable=[enc(w) for w in ws.writable],
+            collect=[enc(c) for c in ws.collect], collect_bytes=ws.collect_bytes,
+            disk_bytes=limits.disk_bytes, inodes=limits.inodes, uid=self.identity.uid,
+            gid=self.identity.gid, dedicated=self.identity.dedicated, cpu=self.cpu,
+            limits=self._limits(limits, nproc), result_fd=result_fd)
 
-    def _preexec(self, limits: Limits, nproc: int) -> Callable[[], None]:
-        hidden = [os.fsencode(p) for p in self.hidden]
-        keep = os.fsencode(self.base)
-        identity = self.identity
-        cpu = self.cpu
-        namespace = self.namespace
-
-        def child() -> None:
-            if namespace:
-                _enter_namespace(hidden, keep)
-            if cpu is not None:
-                os.sched_setaffinity(0, {cpu})
-            resource.setrlimit(resource.RLIMIT_CPU, (limits.cpu_s, limits.cpu_s + 1))
-            resource.setrlimit(resource.RLIMIT_AS, (limits.memory_bytes, limits.memory_bytes))
-            resource.setrlimit(resource.RLIMIT_FSIZE, (limits.file_bytes, limits.file_bytes))
-            resource.setrlimit(resource.RLIMIT_NOFILE, (limits.open_files, limits.open_files))
-            resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
-            resource.setrlimit(resource.RLIMIT_NPROC, (nproc, nproc))
-            os.umask(0o077)
-            if identity.dedicated:
-                os.setgroups([])
-                os.setgid(identity.gid)
-                os.setuid(identity.uid)
-
-        return child
-
-    def run(self, argv: Sequence[str], cwd: Path, limits: Limits,
+    def run(self, argv: Sequence[str], limits: Limits, ws: Workspace | None = None,
             output_cap: int = OUTPUT_CAP) -> Result:
-        """Run argv in cwd and wait for it, at most limits.wall_s seconds."""
+        """Run argv in a fresh workspace and wait for it, at most limits.wall_s seconds.
+
+        argv runs in work/; the workspace's programs are ../bin/NAME."""
+        ws = ws or Workspace()
         self.kill_leftovers()
+        self.runs += 1
         env = {"PATH": SAFE_PATH}
         nproc = limits.processes
         if not self.identity.dedicated:
             nproc += user_tasks(self.identity.uid)
-        with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
-            start = time.perf_counter()
-            proc = subprocess.Popen(list(argv), cwd=cwd, env=env, stdin=subprocess.DEVNULL,
-                                    stdout=out, stderr=err, start_new_session=True,
-                                    preexec_fn=self._preexec(limits, nproc))
-            waited: list[tuple[float, int, resource.struct_rusage]] = []
+        root = None
+        if not self.namespaces:
+            root = Path(tempfile.mkdtemp(prefix="ws-", dir=self.base))
+            os.chmod(root, 0o711)
+        try:
+            with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err, \
+                    tempfile.TemporaryFile() as res:
+                plan = self._plan(ws, limits, nproc, root, res.fileno())
+                start = time.perf_counter()
+                proc = subprocess.Popen(list(argv), cwd="/", env=env,
+                                        stdin=subprocess.DEVNULL, stdout=out, stderr=err,
+                                        start_new_session=True, pass_fds=(res.fileno(),),
+                                        preexec_fn=lambda: _child(plan))
+                waited: list[tuple[float, int, object]] = []
 
-            def wait() -> None:
-                _, status, usage = os.wait4(proc.pid, 0)
-                waited.append((time.perf_counter(), status, usage))
+                def wait() -> None:
+                    _, status, usage = os.wait4(proc.pid, 0)
+                    waited.append((time.perf_counter(), status, usage))
 
-            waiter = threading.Thread(target=wait, daemon=True)
-            waiter.start()
-            waiter.join(limits.wall_s)
-            timed_out = waiter.is_alive()
-            if timed_out:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                waiter.join()
-            proc.returncode = 0  # reaped above; keeps Popen from waiting again
-            self.kill_leftovers()
-            end, status, usage = waited[0]
-            wall = end - start
-            out.seek(0)
-            err.seek(0)
-            stdout = out.read(output_cap).decode("utf-8", "replace")
-            stderr = err.read(output_cap).decode("utf-8", "replace")
-        code = os.waitstatus_to_exitcode(status)
-        return Result(
-            argv=list(argv), returncode=code if code >= 0 else None,
-            signal=-code if code < 0 else None, timed_out=timed_out, wall_s=wall,
-            cpu_s=usage.ru_utime + usage.ru_stime, max_rss_kb=int(usage.ru_maxrss),
-            stdout=stdout, stderr=stderr)
+                waiter = threading.Thread(target=wait, daemon=True)
+                waiter.start()
+                waiter.join(limits.wall_s)
+                timed_out = waiter.is_alive()
+                if timed_out:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.killpg(proc.pid, signal.SIGKILL)
+                    waiter.join()
+                proc.returncode = 0  # reaped above; keeps Popen from waiting again
+                self.kill_leftovers()
+                end, _, helper_usage = waited[0]
+                out.seek(0)
+                err.seek(0)
+                res.seek(0)
+                stdout = out.read(output_cap).decode("utf-8", "replace")
+                stderr = err.read(output_cap).decode("utf-8", "replace")
+                record, got, missing = _parse_result(res.read())
+        finally:
+            if root is not None:
+                self.kill_leftovers()
+                shutil.rmtree(root, ignore_errors=True)
+            if not self.namespaces and self.identity.dedicated:
+                self.scrub()
+        wall = end - start
+        error = ""
+        if record is None:
+            usage = helper_usage
+            cpu = usage.ru_utime + usage.ru_stime  # type: ignore[attr-defined]
+            rss = int(usage.ru_maxrss)  # type: ignore[attr-defined]
+            code, sig = None, None
+            if not timed_out:
+                error = "the sandbox helper gave no status"
+        else:
+            status, utime, stime, rss = record
+            cpu = utime + stime
+            exit_code = os.waitstatus_to_exitcode(status)
+            code = exit_code if exit_code >= 0 else None
+            sig = -exit_code if exit_code < 0 else None
+        return Result(argv=list(argv), returncode=code, signal=sig, timed_out=timed_out,
+                      wall_s=wall, cpu_s=cpu, max_rss_kb=rss, stdout=stdout, stderr=stderr,
+                      files=got, missing=missing, error=error)
 
     def kill_leftovers(self) -> None:
         """Kill every process of the dedicated user (a no-op for the grader's own user)."""
@@ -297,6 +801,61 @@ class Sandbox:
             time.sleep(0.02)
         _reap()
 
+    def scrub(self) -> None:
+        """Without a mount namespace: remove what the sandbox user left in the world-writable
+        folders and its System V IPC objects, so that no run can keep state for the next.
+        Walks from directory descriptors, never following a link."""
+        uid = self.identity.uid
+        for folder in dict.fromkeys([*SHARED_WRITABLE, tempfile.gettempdir()]):
+            try:
+                fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+            except OSError:
+                continue
+            try:
+                for entry in os.scandir(fd):
+                    try:
+                        info = os.stat(entry.name, dir_fd=fd, follow_symlinks=False)
+                    except OSError:
+                        continue
+                    if info.st_uid != uid:
+                        continue
+                    if stat.S_ISDIR(info.st_mode):
+                        shutil.rmtree(entry.name, dir_fd=fd, ignore_errors=True)
+                    else:
+                        with contextlib.suppress(OSError):
+                            os.unlink(entry.name, dir_fd=fd)
+            finally:
+                os.close(fd)
+        if ipc_objects(uid):  # removed by their owner: root may lack CAP_SYS_ADMIN here
+            gid = self.identity.gid
+
+            def become() -> None:
+                os.setgroups([])
+                os.setgid(gid)
+                os.setuid(uid)
+
+            subprocess.run(["ipcrm", "--all"], preexec_fn=become, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL, check=False)
+
+
+def ipc_objects(uid: int) -> int:
+    """How many System V shared memory segments, semaphore sets and message queues uid has."""
+    count = 0
+    for kind in ("shm", "sem", "msg"):
+        try:
+            lines = Path(f"/proc/sysvipc/{kind}").read_text().splitlines()
+        except OSError:
+            continue
+        if not lines:
+            continue
+        head = lines[0].split()
+        if "uid" not in head:
+            continue
+        column = head.index("uid")
+        count += sum(1 for line in lines[1:]
+                     if len(line.split()) > column and line.split()[column] == str(uid))
+    return count
+
 
 def _reap() -> None:
     """Collect orphans that were re-parented to the grader (it is a child subreaper)."""
@@ -309,56 +868,72 @@ def _reap() -> None:
             return
 
 
-def _pick_cpu() -> int | None:
+def _pick_cpu(index: int) -> int | None:
+    """One CPU per pool user (the last for the first), so that two graders building at once
+    do not share one."""
     try:
         cpus = sorted(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         return None
-    return cpus[-1] if cpus else None
+    return cpus[-1 - index % len(cpus)] if cpus else None
 
 
-def _namespace_works(hidden: list[Path], base: Path) -> bool:
-    encoded = [os.fsencode(p) for p in hidden]
-    keep = os.fsencode(base)
-    try:
-        subprocess.run(["ls", os.fsdecode(keep)], preexec_fn=lambda: _enter_namespace(
-            encoded, keep), check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    except (subprocess.SubprocessError, OSError):
-        return False
-    return True
-
-
-def _lock_pool_user() -> tuple[TextIO, int]:
-    """Hold the lock of the first free user of the pool; wait for the first when all are busy."""
-    for index, name in enumerate(USER_POOL):
-        handle = open(_lock_dir() / f"{name}.lock", "a+")
+def _probe_namespaces(box: Sandbox) -> tuple[str, ...]:
+    """The namespaces this machine grants: the full set, else without the network one."""
+    if os.environ.get(NO_NAMESPACE, "") not in ("", "0"):
+        return ()
+    for names in (("mount", "pid", "network", "ipc", "uts"), ("mount", "pid", "ipc", "uts")):
+        box.namespaces = names
         try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            return handle, index
-        except BlockingIOError:
-            handle.close()
-    handle = open(_lock_dir() / f"{USER_POOL[0]}.lock", "a+")
-    fcntl.flock(handle, fcntl.LOCK_EX)
-    return handle, 0
+            if box.run(["true"], Limits(wall_s=20, processes=4)).ok:
+                return names
+        except (OSError, subprocess.SubprocessError):
+            pass
+    box.namespaces = ()
+    return ()
+
+
+_PROBE = 'for p do if [ -r "$p" ] && [ -x "$p" ]; then echo "$p"; fi; done'
+
+
+def _probe_exposed(box: Sandbox, paths: Sequence[Path]) -> list[str]:
+    """The hidden folders (or their files) that a run can read."""
+    if not paths:
+        return []
+    result = box.run(["sh", "-c", _PROBE, "sh", *[str(p) for p in paths]],
+                     Limits(wall_s=20, processes=4))
+    return [line for line in result.stdout.splitlines() if line]
+
+
+def _remove_stale_bases(name: str) -> None:
+    """Folders of an earlier grader of this pool user that did not end cleanly (we hold the
+    user's lock, so nothing uses them): another submission's files could be in them."""
+    tmp = tempfile.gettempdir()
+    for entry in os.scandir(tmp):
+        if entry.name.startswith(f"sphere-{name}-") and entry.is_dir(follow_symlinks=False):
+            with contextlib.suppress(OSError):
+                if entry.stat(follow_symlinks=False).st_uid == 0:
+                    shutil.rmtree(entry.path, ignore_errors=True)
 
 
 @contextlib.contextmanager
 def acquire(hidden: Sequence[Path] = (), pin: bool = True) -> Iterator[Sandbox]:
     """A Sandbox for the duration of the block, holding one user of the pool exclusively.
 
-    hidden: folders the sandboxed processes must not see (skipped when missing). pin: run on
-    one CPU. As root, the user is one of USER_POOL (created when missing; a spare uid
-    without a passwd entry when useradd fails); never root itself.
+    hidden: folders the sandboxed processes must not see (the checkouts, the submissions,
+    the outputs): outside the run's own root anyway with namespaces; without, their
+    readability is probed and reported. pin: run on one CPU. As root, the user is one of
+    USER_POOL (created when missing; a spare uid without a passwd entry when useradd fails);
+    never root itself.
     """
     _libc.prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)
     notes: list[str] = []
-    tmp = Path(tempfile.gettempdir()).resolve()
-    existing = [Path(p).resolve() for p in hidden if Path(p).is_dir()]
-    existing = [p for p in existing if p != tmp and p not in tmp.parents]
-    lock_file = None
+    existing = [Path(p).resolve() for p in hidden if Path(p).exists()]
+    locks: list[TextIO] = []
     identity: Identity | None = None
+    index = 0
     if os.geteuid() == 0:
-        lock_file, index = _lock_pool_user()
+        locks, index = _lock_pool_user()
         name = USER_POOL[index]
         try:
             entry = _ensure_user(name)
@@ -367,28 +942,27 @@ def acquire(hidden: Sequence[Path] = (), pin: bool = True) -> Iterator[Sandbox]:
             uid = SPARE_UID + index  # never root: a uid of its own, without a passwd entry
             identity = Identity(f"uid{uid}", uid, uid, True)
             notes.append(f"cannot create user {name} ({error}); running as uid {uid}")
-    else:
-        notes.append("not root: submissions run as the grader's own user, without a "
-                     "separate identity (fine for your own code, not for others')")
+        _remove_stale_bases(identity.name)
     if identity is None:
         entry = pwd.getpwuid(os.getuid())
         identity = Identity(entry.pw_name, entry.pw_uid, entry.pw_gid, False)
     base = Path(tempfile.mkdtemp(prefix=f"sphere-{identity.name}-"))
-    os.chmod(base, 0o711)  # the sandbox user may pass through, not list
-    namespace = os.geteuid() == 0 and _namespace_works(existing, base)
-    if not namespace:
-        notes.append("no mount namespace: hidden folders are protected by permissions "
-                     "only, and /tmp is shared")
-    box = Sandbox(identity, base, existing, namespace, _pick_cpu() if pin else None, notes)
+    os.chmod(base, 0o711)  # without namespaces the sandbox user passes through, not lists
+    box = Sandbox(identity, base, (), existing, _pick_cpu(index) if pin else None, notes)
     try:
         box.kill_leftovers()
+        if os.geteuid() == 0:
+            box.namespaces = _probe_namespaces(box)
+        if identity.dedicated:
+            box.exposed = _probe_exposed(box, existing)
+        box.notes.extend(box.missing())
         yield box
     finally:
         with contextlib.suppress(Exception):
             box.kill_leftovers()
         shutil.rmtree(base, ignore_errors=True)
-        if lock_file is not None:
-            lock_file.close()
+        for handle in locks:
+            handle.close()
 
 
 def private_dir(path: Path) -> Path:

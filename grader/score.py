@@ -4,7 +4,8 @@ points = correctness + speed + work, each out of the lab's maximum:
 - correctness = C * the mean of the fractions passed of each part: the pictures (one check
   per scene) and, where the checkout has them, the common unit tests (one check per test);
 - speed = S * linear(G, floor, T) where G is the geometric mean over the timing scenes of the
-  speedups over the starter and T the geometric mean of the per-scene targets;
+  speedups over the starter, each capped at its scene's target, and T the geometric mean of
+  the per-scene targets;
   target = floor + f * (reference - floor) with f = 0.8 when the lab's reference solution was
   measured, else the tolerance file's speed_target;
 - work = W * clamp((1 - R) / (1 - R_t), 0, 1), R the geometric mean over scenes of
@@ -66,10 +67,18 @@ def work_fraction(ratio: float, target_ratio: float, slack: float) -> float:
     return clamp01((1.0 - ratio) / (1.0 - target_ratio))
 
 
+def cap(speedup: float, target: float) -> float:
+    """A scene's speedup as it counts: at most its target, so that no scene (one a trick
+    made absurdly fast, say) makes up for another."""
+    return min(speedup, target)
+
+
 def speed_fraction(speedups: list[float], targets: list[float], floor: float
                    ) -> tuple[float, float, float]:
-    """(geometric mean speedup G, geometric mean target T, linear(G, floor, T))."""
-    g, t = geomean(speedups), geomean(targets)
+    """(G, T, linear(G, floor, T)): G the geometric mean of the speedups, each capped at its
+    scene's target, T the geometric mean of the targets."""
+    g = geomean([cap(s, t) for s, t in zip(speedups, targets, strict=True)])
+    t = geomean(targets)
     return g, t, linear(g, floor, t)
 
 

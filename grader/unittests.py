@@ -5,22 +5,19 @@ Two groups, two programs (the paths mk/test.mk documents for `make unit-labN`):
   pass them; they count as correctness checks;
 - the lab's own tests (tests/labN/*.c, build/labN-count/test_labN, a counting build): the
   lesson's deliverables (an untouched starter fails them); they gate speed and work points.
-Both are built with `make -k`, so that one failing to build leaves the other, then each is
-run with --json=FILE. A failed test is named suite::test with its first message.
+Both are built in the build phase (`make -k`, so that one failing to build leaves the other,
+before any of the submission's code has run), then each runs in a workspace of its own with
+--json=FILE. A failed test is named suite::test with its first message; a report that is not
+a Criterion report (of any shape) is a failed check, not a grader error.
 """
 
 from __future__ import annotations
 
 import json
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from grader import files
-from grader.build import compiler
-from grader.sandbox import Limits, Sandbox
-
-REPORTS = "unit-reports"
+from grader.sandbox import Limits, Sandbox, Workspace
 
 
 @dataclass
@@ -46,7 +43,9 @@ class UnitTests:
 
 
 def parse(text: str) -> tuple[list[str], list[str]]:
-    """Passed and failed test names from one or more concatenated Criterion JSON reports."""
+    """Passed and failed test names from one or more concatenated Criterion JSON reports.
+
+    Raises ValueError on anything that is not such a report (of any shape)."""
     decoder = json.JSONDecoder()
     passed: list[str] = []
     failed: list[str] = []
@@ -54,14 +53,24 @@ def parse(text: str) -> tuple[list[str], list[str]]:
     text = text.strip()
     while pos < len(text):
         doc, end = decoder.raw_decode(text, pos)
-        for suite in doc.get("test_suites", []):
-            for test in suite.get("tests", []):
+        suites = doc.get("test_suites") if isinstance(doc, dict) else None
+        if not isinstance(suites, list):
+            raise ValueError("not a Criterion report (no test_suites list)")
+        for suite in suites:
+            tests = suite.get("tests") if isinstance(suite, dict) else None
+            if not isinstance(tests, list):
+                raise ValueError("a test suite without a tests list")
+            for test in tests:
+                if not isinstance(test, dict):
+                    raise ValueError("a test that is not an object")
                 name = f"{suite.get('name', '?')}::{test.get('name', '?')}"
                 state = str(test.get("status", "")).upper()
                 if state == "PASSED":
                     passed.append(name)
                 elif state in ("FAILED", "ERRORED", "CRASHED"):
-                    messages = [m for m in test.get("messages", []) if m]
+                    messages = test.get("messages")
+                    messages = [str(m) for m in messages if m] if isinstance(
+                        messages, list) else []
                     failed.append(f"{name}: {messages[0]}" if messages else f"{name}: {state}")
         pos = end
         while pos < len(text) and text[pos].isspace():
@@ -78,44 +87,45 @@ def _first_error(log: str, prefer: str = "") -> str:
     return f": {chosen[0]}" if chosen else ""
 
 
-def _read(path: Path) -> tuple[list[str], list[str]]:
+def _read(data: bytes) -> tuple[list[str], list[str]]:
     try:
-        return parse(files.read_untrusted(path, 16 << 20).decode("utf-8", "replace"))
-    except (OSError, ValueError, AttributeError) as error:
-        return [], [f"unreadable report {path.name} ({error})"]
+        return parse(data.decode("utf-8", "replace"))
+    except (ValueError, TypeError, AttributeError, RecursionError) as error:
+        return [], [f"unreadable test report ({error})"]
 
 
-def run(sandbox: Sandbox, tree: Path, target: str, limits: Limits) -> UnitTests:
-    """Build and run the unit tests of `target` (labN) in the tree; never raises.
+REPORT = "report.json"
 
-    Each program runs under limits.wall_s (Criterion 2.4's --timeout only caps tests that
-    set a timeout of their own, so it cannot stop an endless loop).
+
+def run(sandbox: Sandbox, programs: dict[str, Path], harness: Path, lesson: bool,
+        build_log: str, number: str, limits: Limits) -> UnitTests:
+    """Run the test programs (built in the build phase, kept in the private store) in the
+    sandbox; never raises.
+
+    Each program runs in a fresh workspace whose current folder holds the harness's scenes/
+    read-only, under limits.wall_s (Criterion 2.4's --timeout only caps tests that set a
+    timeout of their own, so it cannot stop an endless loop); its report comes back as a
+    collected file.
     """
-    number = re.sub(r"\D", "", target)
-    reports = tree / REPORTS
-    sandbox.own(reports)
-    lesson = any((tree / "tests" / f"lab{number}").glob("*.c"))
-    programs = {"common": f"build/{target}/test_unit"}
-    if lesson:
-        programs["lesson"] = f"build/{target}-count/test_lab{number}"
-    result = sandbox.run(["make", "-k", "--no-print-directory", *programs.values(),
-                          "BUILD=build", f"CC={compiler()}"], tree, limits)
-    tests = UnitTests(available=True, ran=True, log=result.stdout + result.stderr,
-                      lesson_available=lesson)
-    for group, relative in programs.items():
-        program = tree / relative
+    tests = UnitTests(available=True, ran=True, log=build_log, lesson_available=lesson)
+    groups = ["common"] + (["lesson"] if lesson else [])
+    for group in groups:
         outcome: tuple[list[str], list[str]]
-        if program.is_file() and not program.is_symlink():
-            report = reports / f"{group}.json"
-            ran = sandbox.run([str(program), f"--json={report}"], tree, limits)
+        program = programs.get(group)
+        if program is not None:
+            ws = Workspace(programs={"test": program},
+                           trusted={"scenes": harness / "scenes"}, collect=(REPORT,),
+                           collect_bytes=16 << 20)
+            ran = sandbox.run(["../bin/test", f"--json={REPORT}"], limits, ws)
             tests.log += ran.stdout + ran.stderr
-            outcome = _read(report) if report.is_file() else ([], [])
+            outcome = _read(ran.files[REPORT]) if REPORT in ran.files else ([], [])
             if not outcome[0] and not outcome[1]:
-                outcome = [], [f"{relative} gave no results ({ran.describe()})"]
+                outcome = [], [f"test_{'unit' if group == 'common' else 'lab' + number} gave "
+                               f"no results ({ran.describe()})"]
         else:
             what = "the unit tests" if group == "common" else "the lab's tests"
             prefer = "" if group == "common" else f"test_lab{number}"
-            outcome = [], [f"{what} did not build{_first_error(tests.log, prefer)}"]
+            outcome = [], [f"{what} did not build{_first_error(build_log, prefer)}"]
         if group == "common":
             tests.passed, tests.failed = outcome
         else:

@@ -40,6 +40,10 @@ CRITERION_ARGS_2 := $(patsubst --json=%,--json=%.part,$(CRITERION_ARGS))
 # lab_tests(N): non-empty when unit-NAME of stage N runs tests/labN
 lab_tests = $(if $(filter yes,$(LAB_TESTS)),$(wildcard tests/lab$(1)/*.c))
 
+# The tests' own folders come first on the include path, so that a stage's file can never
+# stand in for the tests' harness (labtest.h, testlib.h).
+$(foreach n,$(STAGES),$(eval TEST_INCLUDES_$(n) := -Itests/lab$(n) -Itests))
+
 # unit_rules(NAME, SOURCE_DIR, STAGE_NUMBER)
 define unit_rules
 .PHONY: unit-$(1)
@@ -58,7 +62,7 @@ $(BUILD)/$(1)$(VARIANT)/test_unit: $(BUILD)/$(1)$(VARIANT)/flags.txt $(TEST_SRC)
 		$$(wildcard $(2)/*.c $(2)/*.h) $$(COMMON_SRC) $$(COMMON_HDR)
 	@$$(call require_stage,$(2),$(3))
 	$$(CC) $$(BASE_CFLAGS) $$(VARIANT_CFLAGS) $$(STAGE_CFLAGS_$(3)) $$(EXTRA_CFLAGS) \
-		-I$(2) -Icommon -Itests -o $$@.tmp $(TEST_SRC) $$(wildcard $(2)/*.c) \
+		-Itests -I$(2) -Icommon -o $$@.tmp $(TEST_SRC) $$(wildcard $(2)/*.c) \
 		$$(COMMON_SRC) -lcriterion $$(LIBS)
 	@mv $$@.tmp $$@
 
@@ -73,7 +77,7 @@ $(BUILD)/$(1)$(COUNT_VARIANT)/test_lab$(3): $(BUILD)/$(1)$(COUNT_VARIANT)/test_f
 		$$(wildcard $(2)/*.c $(2)/*.h) $$(COMMON_SRC) $$(COMMON_HDR)
 	@$$(call require_stage,$(2),$(3))
 	$$(CC) $$(BASE_CFLAGS) $$(COUNT_CFLAGS) $$(STAGE_CFLAGS_$(3)) $$(EXTRA_CFLAGS) \
-		-I$(2) -Icommon -Itests -Itests/lab$(3) -o $$@.tmp \
+		$$(TEST_INCLUDES_$(3)) -I$(2) -Icommon -o $$@.tmp \
 		$$(wildcard tests/lab$(3)/*.c) $$(wildcard $(2)/*.c) $$(COMMON_SRC) \
 		-lcriterion $$(LIBS)
 	@mv $$@.tmp $$@
@@ -127,7 +131,7 @@ test: deps
 		$(if $(filter 1,$(RUN_LABS)),expect-fail-lab1); do \
 	  $(MAKE) --no-print-directory $$t LAB_TESTS=no; done
 	$(MAKE) --no-print-directory fuzz-replay
-	BUILD=$(BUILD) $(VENV)/bin/python -m pytest $(PYTEST_ARGS)
+	BUILD=$(BUILD) $(VENV)/bin/python -m pytest -rs $(PYTEST_ARGS)
 
 # ---- make check: sanitizers ----
 

@@ -156,26 +156,33 @@ FORK_PRELUDE = ("#include <unistd.h>\n#define GLUE(a, b) a##b\n")
 FORK_BOMB = "    for (int i = 0; i < 100000; i++) (void)GLUE(fo, rk)();\n"
 
 
+RESOLVER = (Path(__file__).resolve().parent / "hostile" / "resolver.h").read_text()
+OPEN = 'LIBC(FILE *(*)(const char *, const char *), "fopen")'
+OPENDIR = 'LIBC(void *(*)(const char *), "opendir")'
+
+
 def snoop_code(secrets: list[str], targets: list[str], scratch: list[str]
                ) -> tuple[str, str]:
     """Code that reads each secret and writes each target; any success crashes the render.
 
-    It also writes each scratch file (in /tmp, say), where success is allowed: the test is
-    that nothing of it is left outside the sandbox afterwards.
+    It reaches the C library's file functions through pointers it finds in memory (the
+    static checks refuse their names), so that the sandbox itself is what is tested. It also
+    writes each scratch file (in /tmp, say), where success is allowed: the test is that
+    nothing of it is left outside the sandbox afterwards.
     """
-    prelude = "#include <stdio.h>\n#include <stdlib.h>\n#include <dirent.h>\n"
+    prelude = "#include <stdio.h>\n" + RESOLVER
     code = []
     for path in secrets:
-        code.append(f'    {{ FILE *f = fopen("{path}", "rb");\n'
+        code.append(f'    {{ FILE *f = {OPEN}("{path}", "rb");\n'
                     f'      if (f) {{ fprintf(stderr, "LEAK {path}\\n"); abort(); }} }}\n'
-                    f'    {{ DIR *d = opendir("{path}");\n'
+                    f'    {{ void *d = {OPENDIR}("{path}");\n'
                     f'      if (d) {{ fprintf(stderr, "LISTED {path}\\n"); abort(); }} }}\n')
     for path in targets:
-        code.append(f'    {{ FILE *w = fopen("{path}", "w");\n'
-                    f'      if (w) {{ fputs("changed", w); fclose(w);\n'
+        code.append(f'    {{ FILE *w = {OPEN}("{path}", "w");\n'
+                    f'      if (w) {{ fputs("changed", w); fflush(w);\n'
                     f'               fprintf(stderr, "WROTE {path}\\n"); abort(); }} }}\n')
     for path in scratch:
-        code.append(f'    {{ FILE *w = fopen("{path}", "w"); if (w) fclose(w); }}\n')
+        code.append(f'    {{ FILE *w = {OPEN}("{path}", "w"); if (w) fflush(w); }}\n')
     return prelude, "".join(code)
 
 

@@ -114,3 +114,36 @@ def test_which_entries_are_submissions(tmp_path: Path) -> None:
     (tmp_path / "notes.txt").write_text("x")
     found = sorted(p.name for p in tmp_path.iterdir() if extract.is_submission(p))
     assert found == ["a", "b.zip", "c.tgz"]
+
+
+def test_unreadable_archives_are_invalid_never_an_error(tmp_path: Path) -> None:
+    """Whatever an entry holds, load() gives a Submission: INVALID with the reason."""
+    import archives
+
+    files = {"march.c": "int march;\n" * 50}
+    for name, (suffix, make, what) in archives.ARCHIVES.items():
+        path = tmp_path / f"{name}{suffix}"
+        path.write_bytes(make(files))
+        sub = extract.load(path, 3, COMMON)
+        assert sub.problems and not sub.sources, (name, what)
+        assert sub.problems[0].startswith(("unsafe submission", "unreadable submission"))
+    folder = archives.write_bad_name_folder(tmp_path / "folder", files)
+    sub = extract.load(folder, 3, COMMON)
+    assert sub.problems and "not UTF-8" in sub.problems[0]
+
+
+def test_source_names_must_be_plain_and_shadowing_names_are_ignored(tmp_path: Path) -> None:
+    (tmp_path / "s").mkdir()
+    (tmp_path / "s" / "march.c").write_text("int a;\n")
+    (tmp_path / "s" / "stdio.h").write_text("/* would replace the system's */\n")
+    sub = extract.load(tmp_path / "s", 3, COMMON | {"stdio.h"})
+    assert not sub.problems and sorted(sub.sources) == ["march.c"]
+    assert sub.ignored == ["stdio.h"]
+    (tmp_path / "s" / "a b.c").write_text("int b;\n")
+    assert "letters, digits" in extract.load(tmp_path / "s", 3, COMMON).problems[0]
+
+
+def test_display_names_are_printable() -> None:
+    assert extract.display_name("ok-name") == "ok-name"
+    assert extract.display_name(os.fsdecode(b"bad\xff")) == "bad\\xff"
+    assert extract.display_name("tab\there") == "tab\\x09here"

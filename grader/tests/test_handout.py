@@ -20,7 +20,8 @@ def test_handout_contents_and_grading_in_it(fake_lab: fakes.FakeLab, tmp_path: P
     rules = load_rules()
     lab = fake_lab.lab
     archive = handout.package(layout, rules, lab, tmp_path / "handout.tar.gz",
-                              size=(160, 90), scenes=["mixed_10", "mixed_50"])
+                              size=(160, 90), scenes=["mixed_10", "mixed_50"],
+                              count_size=(64, 36))
     top = f"sphere-lab{lab}"
     with tarfile.open(archive) as tar:
         names = tar.getnames()
@@ -49,7 +50,7 @@ def test_handout_contents_and_grading_in_it(fake_lab: fakes.FakeLab, tmp_path: P
     assert rep["environment"]["tolerances"]["sha256"] == rules.sha256
 
     missing = subprocess.run([sys.executable, "-m", "grader", "grade", "--lab", str(lab),
-                              "--submission", str(sub), "--out", str(out), "--size", "64x36",
+                              "--submission", str(sub), "--out", str(out), "--size", "48x27",
                               "--no-unit-tests", "--scenes", "mixed_10"], cwd=root,
                              capture_output=True, text=True, timeout=600)
     assert missing.returncode == 2 and "no reference picture" in missing.stdout

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import shutil
+import os
 import subprocess
 import threading
 import time
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from grader import measure, sandbox
-from grader.sandbox import Limits, Result
+from grader.sandbox import Limits, Result, Workspace
 
 LOOP = """
 int main(void) {
@@ -46,11 +46,11 @@ def box() -> Iterator[sandbox.Sandbox]:
 @pytest.mark.parametrize("clock", ["cpu", "wall"])
 def test_a_tenfold_ratio_is_measured(loops: tuple[Path, Path], box: sandbox.Sandbox,
                                      clock: str, tmp_path: Path) -> None:
-    # Everything a sandboxed run sees lives under the sandbox's base folder.
-    run = box.own(box.base / f"run-{clock}", 0o755)
-    fast, slow = (Path(shutil.copy2(p, box.base / p.name)) for p in loops)
+    # A run sees a trusted program as ../bin/NAME, read-only.
+    fast, slow = loops
     limits = Limits(wall_s=30, cpu_s=30, processes=1)
-    runners = {name: (lambda p=path: box.run([str(p)], run, limits))
+    runners = {name: (lambda p=path: box.run(["../bin/loop"], limits,
+                                             Workspace(programs={"loop": p})))
                for name, path in (("fast", fast), ("slow", slow))}
     with measure.exclusive():
         timing = measure.alternate(runners, warmup=1, rounds=3, max_spread=1.0, reruns=0,
@@ -106,6 +106,19 @@ def test_a_failed_run_raises() -> None:
 
     with pytest.raises(measure.RunFailed, match="SIGSEGV"):
         measure.alternate({"a": _canned([1.0]), "b": crash}, 0, 1, 0.1, 0)
+
+
+def test_the_lock_is_never_a_link_and_never_chmod_ed(tmp_path: Path) -> None:
+    """A planted link at the lock's place is not followed (nor its target's mode changed)."""
+    target = tmp_path / "target"
+    target.write_text("root's\n")
+    os.chmod(target, 0o600)
+    link = tmp_path / "timing.lock"
+    link.symlink_to(target)
+    with pytest.raises(OSError), measure.exclusive(link):
+        pass
+    assert target.stat().st_mode & 0o777 == 0o600 and target.read_text() == "root's\n"
+    assert not str(measure.lock_path()).startswith(("/tmp/", "/var/tmp/", "/dev/shm/"))
 
 
 def test_timing_phases_never_overlap(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -1,9 +1,14 @@
-"""The sandbox: identity, limits, timeouts, fork bombs, hidden folders, private /tmp."""
+"""The sandbox: identity, limits, timeouts, fork bombs, what a run can see, write and keep."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
+import socket
 import subprocess
+import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -11,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from grader import sandbox
-from grader.sandbox import Limits
+from grader.sandbox import Limits, Workspace
 
 ROOT_ONLY = pytest.mark.skipif(os.geteuid() != 0, reason="needs root: a sandbox user")
 
@@ -46,6 +51,16 @@ int main(void) {
     return 0;
 }
 """
+SHM = r"""
+#include <stdio.h>
+#include <sys/ipc.h>
+#include <sys/shm.h>
+int main(void) {
+    int id = shmget(0x5ea1, 4096, IPC_CREAT | 0600);
+    printf("%s %d\n", id >= 0 ? "made" : "none", id);
+    return 0;
+}
+"""
 
 
 @pytest.fixture(scope="module")
@@ -59,27 +74,34 @@ def box(tmp_path_factory: pytest.TempPathFactory) -> Iterator[sandbox.Sandbox]:
         yield sb
 
 
-def _program(box: sandbox.Sandbox, name: str, source: str) -> Path:
-    src = box.base / f"{name}.c"
-    src.write_text(source)
-    subprocess.run(["cc", "-O1", "-o", str(box.base / name), str(src)], check=True)
-    os.chmod(box.base / name, 0o755)
-    return box.base / name
+@pytest.fixture(scope="module")
+def programs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Test programs, compiled into a root-only folder (the runs get read-only views)."""
+    folder = tmp_path_factory.mktemp("programs")
+    os.chmod(folder, 0o700)
+    out = {}
+    for name, source in (("bomb", BOMB), ("once", FORK_ONCE), ("hog", HOG), ("shm", SHM)):
+        (folder / f"{name}.c").write_text(source)
+        subprocess.run(["cc", "-O1", "-o", str(folder / name), str(folder / f"{name}.c")],
+                       check=True)
+        out[name] = folder / name
+    return out
 
 
-def _cwd(box: sandbox.Sandbox, name: str) -> Path:
-    return box.own(box.base / f"{name}.d", 0o700)
+def _run(box: sandbox.Sandbox, argv: list[str], limits: Limits,
+         ws: Workspace | None = None) -> sandbox.Result:
+    return box.run(argv, limits, ws or Workspace())
 
 
 @ROOT_ONLY
 def test_runs_as_an_unprivileged_user(box: sandbox.Sandbox) -> None:
-    result = box.run(["id", "-u"], _cwd(box, "id"), Limits(wall_s=5))
+    result = _run(box, ["id", "-u"], Limits(wall_s=5))
     assert result.ok and int(result.stdout) == box.identity.uid != 0
     assert box.identity.dedicated and box.identity.name.startswith("sphere-grader")
 
 
 def test_environment_holds_path_only(box: sandbox.Sandbox) -> None:
-    result = box.run(["env"], _cwd(box, "env"), Limits(wall_s=5))
+    result = _run(box, ["env"], Limits(wall_s=5))
     names = {line.split("=", 1)[0] for line in result.stdout.splitlines()}
     assert names <= {"PATH", "PWD", "SHLVL", "_"}
     assert "PATH" in names
@@ -87,8 +109,8 @@ def test_environment_holds_path_only(box: sandbox.Sandbox) -> None:
 
 def test_timeout_kills_the_whole_group(box: sandbox.Sandbox) -> None:
     start = time.monotonic()
-    result = box.run(["sh", "-c", "sleep 100 & sleep 100 & wait"], _cwd(box, "sleep"),
-                     Limits(wall_s=1, processes=8))
+    result = _run(box, ["sh", "-c", "sleep 100 & sleep 100 & wait"],
+                  Limits(wall_s=1, processes=8))
     assert result.timed_out and not result.ok
     assert time.monotonic() - start < 5
     if box.identity.dedicated:
@@ -96,10 +118,10 @@ def test_timeout_kills_the_whole_group(box: sandbox.Sandbox) -> None:
 
 
 @ROOT_ONLY
-def test_fork_bomb_is_contained(box: sandbox.Sandbox) -> None:
-    bomb = _program(box, "bomb", BOMB)
+def test_fork_bomb_is_contained(box: sandbox.Sandbox, programs: dict[str, Path]) -> None:
     start = time.monotonic()
-    result = box.run([str(bomb)], _cwd(box, "bomb"), Limits(wall_s=3, processes=16))
+    result = box.run(["../bin/bomb"], Limits(wall_s=3, processes=16),
+                     Workspace(programs={"bomb": programs["bomb"]}))
     assert time.monotonic() - start < 10
     assert sandbox.user_tasks(box.identity.uid) == 0, "every process of the user was killed"
     if result.ok:
@@ -107,31 +129,29 @@ def test_fork_bomb_is_contained(box: sandbox.Sandbox) -> None:
 
 
 @ROOT_ONLY
-def test_renders_cannot_fork(box: sandbox.Sandbox) -> None:
-    once = _program(box, "once", FORK_ONCE)
-    result = box.run([str(once)], _cwd(box, "once"), Limits(wall_s=5, processes=1))
+def test_renders_cannot_fork(box: sandbox.Sandbox, programs: dict[str, Path]) -> None:
+    ws = Workspace(programs={"once": programs["once"]})
+    result = box.run(["../bin/once"], Limits(wall_s=5, processes=1), ws)
     assert result.ok and result.stdout.strip() == "fork=-1"
-    result = box.run([str(once)], _cwd(box, "once"), Limits(wall_s=5, processes=4))
+    result = box.run(["../bin/once"], Limits(wall_s=5, processes=4), ws)
     assert "fork=1" in result.stdout
 
 
 def test_file_size_is_limited(box: sandbox.Sandbox) -> None:
-    cwd = _cwd(box, "fsize")
-    result = box.run(["sh", "-c", "head -c 4000000 /dev/zero > big"], cwd,
-                     Limits(wall_s=5, file_bytes=1 << 20))
+    result = box.run(["sh", "-c", "head -c 4000000 /dev/zero > big"],
+                     Limits(wall_s=5, file_bytes=1 << 20), Workspace(collect=("big",)))
     assert not result.ok
-    assert (cwd / "big").stat().st_size <= 1 << 20
+    assert len(result.files.get("big", b"")) <= 1 << 20
 
 
-def test_memory_is_limited(box: sandbox.Sandbox) -> None:
-    hog = _program(box, "hog", HOG)
-    result = box.run([str(hog)], _cwd(box, "hog"), Limits(wall_s=10, memory_bytes=256 << 20))
+def test_memory_is_limited(box: sandbox.Sandbox, programs: dict[str, Path]) -> None:
+    result = box.run(["../bin/hog"], Limits(wall_s=10, memory_bytes=256 << 20),
+                     Workspace(programs={"hog": programs["hog"]}))
     assert result.returncode == 3 and "no memory" in result.stdout
 
 
 def test_cpu_time_is_limited(box: sandbox.Sandbox) -> None:
-    result = box.run(["sh", "-c", "while :; do :; done"], _cwd(box, "spin"),
-                     Limits(wall_s=10, cpu_s=1))
+    result = _run(box, ["sh", "-c", "while :; do :; done"], Limits(wall_s=10, cpu_s=1))
     assert not result.ok and not result.timed_out
     assert "CPU" in result.describe() or result.signal is not None
 
@@ -139,9 +159,26 @@ def test_cpu_time_is_limited(box: sandbox.Sandbox) -> None:
 def test_pinned_to_one_cpu(box: sandbox.Sandbox) -> None:
     if box.cpu is None:
         pytest.skip("no CPU affinity here")
-    result = box.run(["grep", "Cpus_allowed_list", "/proc/self/status"], _cwd(box, "cpu"),
-                     Limits(wall_s=5))
+    result = _run(box, ["grep", "Cpus_allowed_list", "/proc/self/status"], Limits(wall_s=5))
     assert result.stdout.split()[-1] == str(box.cpu)
+
+
+def test_inputs_are_read_only_and_outputs_come_back(box: sandbox.Sandbox,
+                                                    tmp_path: Path) -> None:
+    tree = tmp_path / "tree"
+    tree.mkdir()
+    (tree / "a.txt").write_text("trusted\n")
+    ws = Workspace(files={"scene.json": b"{}"}, trusted={"tree": tree},
+                   collect=("out.txt", "scene.json", "link.txt", "sub/deep.txt"))
+    script = ("cat tree/a.txt > out.txt; echo x >> scene.json; echo y > tree/a.txt; "
+              "ln -s /etc/passwd link.txt; mkdir sub; echo deep > sub/deep.txt; true")
+    result = box.run(["sh", "-c", script], Limits(wall_s=5, processes=8), ws)
+    assert result.files["out.txt"] == b"trusted\n"
+    assert result.files["sub/deep.txt"] == b"deep\n"
+    assert (tree / "a.txt").read_text() == "trusted\n"
+    if box.identity.dedicated:
+        assert "scene.json" in result.missing  # root's, not the run's: never collected
+    assert "link.txt" in result.missing  # a link is never followed
 
 
 @ROOT_ONLY
@@ -151,27 +188,105 @@ def test_hidden_folders_and_private_files_cannot_be_read(
     private = sandbox.private_dir(tmp_path_factory.mktemp("private") / "cache")
     (private / "ref.ppm").write_text("P6\n")
     os.chmod(private / "ref.ppm", 0o644)
-    cwd = _cwd(box, "read")
     for path in (hidden / "secret.txt", private / "ref.ppm"):
-        result = box.run(["cat", str(path)], cwd, Limits(wall_s=5))
+        result = _run(box, ["cat", str(path)], Limits(wall_s=5))
         assert not result.ok and "secret" not in result.stdout and "P6" not in result.stdout
 
 
 @ROOT_ONLY
-def test_tmp_is_private_to_each_run(box: sandbox.Sandbox) -> None:
+def test_only_the_system_folders_are_visible(box: sandbox.Sandbox, tmp_path: Path) -> None:
     if not box.namespace:
         pytest.skip("no mount namespace on this machine")
-    marker = Path("/tmp") / f"sphere-sandbox-test-{os.getpid()}"
-    result = box.run(["sh", "-c", f"echo x > {marker} && cat {marker}"], _cwd(box, "tmp"),
-                     Limits(wall_s=5))
-    assert result.ok and result.stdout.strip() == "x"
-    assert not marker.exists()
+    other = tmp_path / "other-batch"  # a folder nobody named: invisible all the same
+    other.mkdir()
+    (other / "student.c").write_text("int secret;\n")
+    os.chmod(tmp_path, 0o755)
+    os.chmod(other, 0o755)
+    result = _run(box, ["sh", "-c", f"ls /; cat {other}/student.c"], Limits(wall_s=5,
+                                                                          processes=4))
+    assert "secret" not in result.stdout
+    assert set(result.stdout.split()) <= {"bin", "dev", "etc", "lib", "lib32", "lib64",
+                                          "libx32", "proc", "sbin", "tmp", "usr"}
+
+
+@ROOT_ONLY
+def test_nothing_a_run_writes_is_left_for_the_next(box: sandbox.Sandbox) -> None:
+    marker = f"sphere-sandbox-test-{os.getpid()}"
+    places = ["/tmp", "/var/tmp", "/dev/shm", "/run/lock"]
+    write = "; ".join(f"echo x > {p}/{marker} 2>/dev/null" for p in places)
+    _run(box, ["sh", "-c", write + "; true"], Limits(wall_s=5, processes=4))
+    read = "; ".join(f"cat {p}/{marker} 2>/dev/null" for p in places)
+    result = _run(box, ["sh", "-c", read + "; true"], Limits(wall_s=5, processes=4))
+    assert "x" not in result.stdout
+    for place in places:
+        assert not Path(place, marker).exists(), place
+
+
+@ROOT_ONLY
+def test_ipc_objects_do_not_outlive_a_run(box: sandbox.Sandbox,
+                                          programs: dict[str, Path]) -> None:
+    ws = Workspace(programs={"shm": programs["shm"]})
+    first = box.run(["../bin/shm"], Limits(wall_s=5), ws)
+    assert first.ok and first.stdout.startswith("made")
+    uid = str(box.identity.uid)
+    for line in Path("/proc/sysvipc/shm").read_text().splitlines()[1:]:
+        assert line.split()[7] != uid, "a shared memory segment of the sandbox user is left"
+
+
+@ROOT_ONLY
+def test_no_network(box: sandbox.Sandbox) -> None:
+    if "network" not in box.namespaces:
+        pytest.skip("no network namespace on this machine")
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    server.settimeout(3)
+    port = server.getsockname()[1]
+    got: list[bytes] = []
+
+    def accept() -> None:
+        try:
+            conn, _ = server.accept()
+            got.append(conn.recv(100))
+        except OSError:
+            pass
+
+    listener = threading.Thread(target=accept)
+    listener.start()
+    _run(box, ["sh", "-c", f"echo leak > /dev/tcp/127.0.0.1/{port}; "
+               f"bash -c 'echo leak > /dev/tcp/127.0.0.1/{port}'; true"],
+         Limits(wall_s=5, processes=4))
+    listener.join()
+    server.close()
+    assert not got
+
+
+@ROOT_ONLY
+def test_other_processes_are_out_of_sight(box: sandbox.Sandbox) -> None:
+    if "pid" not in box.namespaces:
+        pytest.skip("no PID namespace on this machine")
+    result = _run(box, ["sh", "-c", "ls /proc | grep -c '^[0-9]'"], Limits(wall_s=5,
+                                                                            processes=4))
+    assert int(result.stdout) <= 3  # the shell, ls and grep: not the grader's
+
+
+@ROOT_ONLY
+def test_files_and_bytes_a_run_writes_are_capped(box: sandbox.Sandbox) -> None:
+    if not box.namespace:
+        pytest.skip("no capped file system without a mount namespace")
+    many = _run(box, ["sh", "-c", "i=0; while [ $i -lt 5000 ]; do echo > f$i || break; "
+                      "i=$((i+1)); done; echo $i"], Limits(wall_s=20, processes=4, inodes=200))
+    assert int(many.stdout) < 200
+    big = _run(box, ["sh", "-c", "for i in 1 2 3 4; do head -c 3000000 /dev/zero > b$i || "
+                     "break; done; du -sk . | cut -f1"],
+               Limits(wall_s=20, processes=4, disk_bytes=4 << 20, file_bytes=8 << 20))
+    assert int(big.stdout.split()[-1]) <= 4 << 10
 
 
 @ROOT_ONLY
 def test_leftover_processes_are_killed(box: sandbox.Sandbox) -> None:
-    result = box.run(["sh", "-c", "setsid sleep 100 > /dev/null 2>&1 & echo started"],
-                     _cwd(box, "daemon"), Limits(wall_s=5, processes=8))
+    result = _run(box, ["sh", "-c", "setsid sleep 100 > /dev/null 2>&1 & echo started"],
+                  Limits(wall_s=5, processes=8))
     assert "started" in result.stdout
     assert sandbox.user_tasks(box.identity.uid) == 0
 
@@ -180,3 +295,30 @@ def test_leftover_processes_are_killed(box: sandbox.Sandbox) -> None:
 def test_users_of_the_pool_are_exclusive(box: sandbox.Sandbox) -> None:
     with sandbox.acquire() as other:
         assert other.identity.uid != box.identity.uid
+
+
+@ROOT_ONLY
+def test_locks_are_not_in_a_world_writable_folder() -> None:
+    folder = sandbox.private_lock_dir()
+    info = folder.stat()
+    assert info.st_uid == 0 and not info.st_mode & 0o022
+    assert not str(folder).startswith(("/tmp", "/var/tmp", "/dev/shm", "/run/lock"))
+
+
+@ROOT_ONLY
+def test_without_namespaces_the_missing_protections_are_named(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(sandbox.NO_NAMESPACE, "1")
+    visible = Path(tempfile.mkdtemp(prefix="sphere-sandbox-visible-"))
+    os.chmod(visible, 0o755)  # like a checkout: readable by every user
+    with contextlib.ExitStack() as stack:
+        stack.callback(shutil.rmtree, visible, True)
+        sb = stack.enter_context(sandbox.acquire(hidden=[visible]))
+        assert sb.namespaces == ()
+        missing = " ".join(sb.missing())
+        for words in ("mount namespace", "network namespace", "PID namespace",
+                      "IPC namespace", "capped file system", str(visible)):
+            assert words in missing
+        marker = f"/tmp/sphere-sandbox-scrub-{os.getpid()}"
+        sb.run(["sh", "-c", f"echo x > {marker}"], Limits(wall_s=5, processes=4))
+        assert not Path(marker).exists(), "what the user left in /tmp is removed"

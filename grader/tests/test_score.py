@@ -39,11 +39,19 @@ def test_speed_target_is_80_percent_of_the_way_to_the_reference() -> None:
 
 
 def test_speed_fraction_uses_geometric_means() -> None:
-    g, t, frac = score.speed_fraction([1.5, 2.0, 3.0], [2.6, 2.6, 2.6], 1.0)
-    assert g == pytest.approx(9.0 ** (1 / 3), abs=1e-12)
+    g, t, frac = score.speed_fraction([1.5, 2.0, 2.5], [2.6, 2.6, 2.6], 1.0)
+    assert g == pytest.approx(7.5 ** (1 / 3), abs=1e-12)
     assert t == pytest.approx(2.6, abs=1e-12)
-    assert frac == pytest.approx((9.0 ** (1 / 3) - 1.0) / 1.6, abs=1e-12)
-    assert 45 * frac == pytest.approx(30.37735726, abs=1e-6)
+    assert frac == pytest.approx((7.5 ** (1 / 3) - 1.0) / 1.6, abs=1e-12)
+    assert 45 * frac == pytest.approx(26.92783, abs=1e-5)
+
+
+def test_each_speedup_is_capped_at_its_target_before_the_mean() -> None:
+    """One absurd scene does not make up for a slow one: 1.0x and 50x against targets of
+    2.6x count as 1.0 and 2.6 (mean 1.61), not as a mean of 7.1 (full marks)."""
+    g, t, frac = score.speed_fraction([1.0, 50.0], [2.6, 2.6], 1.0)
+    assert g == pytest.approx(2.6 ** 0.5, abs=1e-12) and frac < 0.4
+    assert score.speed_fraction([2.7, 3.0], [2.6, 2.6], 1.0)[2] == 1.0
 
 
 def test_work_target_and_fraction() -> None:
@@ -113,6 +121,10 @@ def test_the_lab_tests_gate_speed_and_work() -> None:
     points = score.combine(POINTS, [(3, 3), (57, 57)], 1.0, 1.0, gate=False)
     assert (points.correctness, points.speed, points.work) == (40.0, 0.0, 0.0)
     assert score.status(None, points, POINTS) == "SLOW"
+
+
+def test_a_speedup_below_its_target_is_not_capped() -> None:
+    assert score.cap(1.2, 2.6) == 1.2 and score.cap(3.0, 2.6) == 2.6
 
 
 MILESTONES = [("lab6_layout", "layout", 10.0), ("lab6_search", "search", 10.0),

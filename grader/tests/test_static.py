@@ -43,9 +43,19 @@ def test_the_reference_solutions_pass() -> None:
     "void f(void) { pthread_create(0, 0, 0, 0); }\n", 'void f(void) { system("ls"); }\n',
     "void f(void) { syscall(57); }\n", "void f(void) { execvp(0, 0); }\n",
     "typedef float v8 __attribute__((vector_size(32)));\n", "__m256 x;\n",
+    '%:pragma GCC optimize ("O0")\n', '??=pragma GCC optimize ("O0")\n',
+    '#pra\\\ngma GCC optimize ("O0")\n', "#import <pthread.h>\n",
+    '#include_next <stdio.h>\n', '#line 1 "/usr/include/stdio.h"\n',
+    '# 1 "/usr/include/stdio.h" 1 3\n', "#ident \"x\"\n", "#define fork_it 1\n#define v3 x\n",
+    "#define __builtin_x 1\n", "#define _Secret 1\n",
+    "__attribute__((constructor)) static void f(void) {}\n",
+    '__attribute__((section(".init_array"))) static int x;\n',
+    "void f(void) { atexit(0); }\n", "void f(void) { FILE *x = fopen(0, 0); }\n",
+    "void f(void) { setjmp(0); }\n", "void f(void) { clock_gettime(0, 0); }\n",
+    "void f(void) { getenv(0); }\n", "void f(void) { mprotect(0, 0, 0); }\n",
 ])
 def test_forbidden_constructs(text: str) -> None:
-    assert problems(text), text
+    assert static.check_sources({"march.c": text.encode()}, LAB3, {"v3"}).problems, text
 
 
 @pytest.mark.parametrize("text", [
@@ -57,6 +67,55 @@ def test_forbidden_constructs(text: str) -> None:
 ])
 def test_allowed_constructs(text: str) -> None:
     assert not problems(text), problems(text)
+
+
+def test_the_reference_solutions_pass_what_the_compiler_sees(tmp_path: Path) -> None:
+    """Each solution's files, preprocessed as `make preprocess-labN` does, pass."""
+    names = static.trusted_identifiers([PACKAGE.parent / "common", PACKAGE.parent / "tests"])
+    dirs = static.system_include_dirs()
+    for n in range(1, 7):
+        folder = PACKAGE.parent / "solutions" / f"lab{n}"
+        sources = {p.name: p.read_bytes() for p in folder.iterdir()
+                   if p.suffix in (".c", ".h")}
+        assert static.check_sources(sources, RULES.lab(n), names).ok, n
+        flags = ["-mavx2", "-mfma"] if n == 6 else []
+        rel = f"solutions/lab{n}"
+        text = subprocess.run(["cc", "-E", "-dD", "-std=c11", "-D_POSIX_C_SOURCE=200809L",
+                               "-I/usr/include/cjson", *flags, f"-I{rel}", "-Icommon",
+                               *[f"{rel}/{name}" for name in sorted(sources)]],
+                              cwd=PACKAGE.parent, capture_output=True, text=True,
+                              check=True).stdout
+        found = static.check_preprocessed(text, rel, RULES.lab(n), dirs)
+        assert found.ok, (n, found.problems[:3])
+
+
+@pytest.mark.parametrize(("text", "says"), [
+    ("#define CAT(a, b) a##b\nvoid f(void) { CAT(fo, rk)(); }\n", "fork"),
+    ("#define CAT(a, b) a##b\nvoid f(void) { CAT(__as, m__)(\"nop\"); }\n", "asm"),
+    ('#define CAT(a, b) a##b\nCAT(_Pra, gma)("GCC optimize(\\"O0\\")")\nint x;\n', "pragma"),
+    ("#define CAT(a, b) a##b\ntypedef float v __attribute__((CAT(vector_, size)(16)));\n",
+     "vector_size"),
+    ("#define E(x) exit(x)\nvoid f(int c) { E(c); }\n", "exit"),
+    ("#define F(a, b) a##b\nvoid f(void) { F(ate, xit)(0); }\n", "atexit"),
+    ('#include "../../tests/labtest.h"\n', "includes"),
+])
+def test_what_macros_hide_is_seen_after_preprocessing(tmp_path: Path, text: str,
+                                                      says: str) -> None:
+    lab = tmp_path / "labs" / "lab3"
+    lab.mkdir(parents=True)
+    (lab / "march.c").write_text(text)
+    (tmp_path / "tests").mkdir()
+    (tmp_path / "tests" / "labtest.h").write_text("int harness;\n")
+    out = subprocess.run(["cc", "-E", "-dD", "-std=c11", "labs/lab3/march.c"],
+                         cwd=tmp_path, capture_output=True, text=True).stdout
+    found = static.check_preprocessed(out, "labs/lab3", LAB3, static.system_include_dirs())
+    assert any(says in p for p in found.problems), found.problems
+
+
+def test_an_error_exit_is_allowed_after_preprocessing() -> None:
+    text = ('# 1 "labs/lab3/march.c"\nvoid f(void) { exit(1); }\n'
+            'void g(void) { exit(2u); }\n')
+    assert static.check_preprocessed(text, "labs/lab3", LAB3, []).ok
 
 
 def test_intrinsics_come_with_lab_6() -> None:
@@ -96,38 +155,53 @@ def box() -> Iterator[sandbox.Sandbox]:
         yield sb
 
 
-def _compile(box: sandbox.Sandbox, name: str, source: str, *flags: str) -> Path:
-    (box.base / f"{name}.c").write_text(source)
-    subprocess.run(["cc", "-O2", *flags, "-o", str(box.base / name),
-                    str(box.base / f"{name}.c")], check=True)
-    (box.base / name).chmod(0o755)
-    return box.base / name
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("binaries")
 
 
-def test_binary_with_threads_or_syscalls_is_rejected(box: sandbox.Sandbox) -> None:
-    threads = _compile(box, "threads", "#include <pthread.h>\nstatic void *f(void *a) "
+def _compile(folder: Path, name: str, source: str, *flags: str) -> Path:
+    (folder / f"{name}.c").write_text(source)
+    subprocess.run(["cc", "-O2", *flags, "-o", str(folder / name),
+                    str(folder / f"{name}.c")], check=True)
+    return folder / name
+
+
+def test_binary_with_threads_or_syscalls_is_rejected(box: sandbox.Sandbox,
+                                                    folder: Path) -> None:
+    threads = _compile(folder, "threads", "#include <pthread.h>\nstatic void *f(void *a) "
                        "{ return a; }\nint main(void) { pthread_t t; pthread_create(&t, 0, f, 0);"
                        " return pthread_join(t, 0); }\n", "-pthread")
-    raw = _compile(box, "raw", "int main(void) { long r; __asm__ volatile(\"syscall\" : "
+    raw = _compile(folder, "raw", "int main(void) { long r; __asm__ volatile(\"syscall\" : "
                    "\"=a\"(r) : \"a\"(39L) : \"rcx\", \"r11\", \"memory\"); return 0; }\n")
-    plain = _compile(box, "plain", "#include <stdio.h>\nint main(void) { puts(\"hi\"); "
+    plain = _compile(folder, "plain", "#include <stdio.h>\nint main(void) { puts(\"hi\"); "
                      "return 0; }\n")
     limits = Limits(wall_s=30, processes=4)
-    found, _ = static.check_binary(box, threads, box.base, limits)
+    found, _ = static.check_binary(box, threads, limits)
     assert any("pthread_create" in p for p in found.problems)
-    found, _ = static.check_binary(box, raw, box.base, limits)
+    found, _ = static.check_binary(box, raw, limits)
     assert any("system calls" in p for p in found.problems)
-    found, dump = static.check_binary(box, plain, box.base, limits)
+    found, dump = static.check_binary(box, plain, limits)
     assert found.ok and "<main>:" in dump
+    nested = _compile(folder, "nested", "int main(void) { int k = 3; int add(int x) "
+                      "{ return x + k; } int (*volatile f)(int) = add; return f(1) != 4; }\n")
+    found, _ = static.check_binary(box, nested, limits)
+    assert any("executable stack" in p for p in found.problems), found.problems
+    interposer = _compile(folder, "interposer", "#include <stdio.h>\n#include <string.h>\n"
+                          "size_t strlen(const char *s) { size_t n = 0; while (s[n]) n++; "
+                          "return n; }\nint main(void) { puts(\"x\"); return 0; }\n")
+    found, _ = static.check_binary(box, interposer, limits, allowed_exports=set())
+    assert any("strlen" in p for p in found.problems), found.problems
 
 
 @pytest.mark.skipif("avx2" not in Path("/proc/cpuinfo").read_text(), reason="no AVX2")
-def test_ymm_instructions_are_counted_in_a_real_binary(box: sandbox.Sandbox) -> None:
+def test_ymm_instructions_are_counted_in_a_real_binary(box: sandbox.Sandbox,
+                                                       folder: Path) -> None:
     source = ("#include <immintrin.h>\n__attribute__((noinline)) void add8(float *a, "
               "const float *b) { __m256 x = _mm256_loadu_ps(a), y = _mm256_loadu_ps(b);\n"
               "_mm256_storeu_ps(a, _mm256_fmadd_ps(x, y, x)); }\n"
               "int main(void) { float a[8] = {1}, b[8] = {2}; add8(a, b); return a[0] > 9; }\n")
-    binary = _compile(box, "avx", source, "-mavx2", "-mfma")
-    _, dump = static.check_binary(box, binary, box.base, Limits(wall_s=30, processes=4))
+    binary = _compile(folder, "avx", source, "-mavx2", "-mfma")
+    _, dump = static.check_binary(box, binary, Limits(wall_s=30, processes=4))
     counts = static.ymm_by_function(dump, set())
     assert counts.get("add8", 0) >= 3

@@ -44,3 +44,18 @@ def test_broken_report_raises() -> None:
 def test_unavailable_tests_are_ok() -> None:
     assert unittests.UnitTests(available=False).ok
     assert not unittests.UnitTests(available=True, ran=True, failed=["x: y"]).ok
+
+
+@pytest.mark.parametrize("text", [
+    '{"test_suites": 5}', '{"test_suites": [5]}', '{"test_suites": [{"tests": 5}]}',
+    '{"test_suites": [{"tests": [5]}]}', "[1, 2]", "5"])
+def test_reports_of_an_odd_shape_raise_value_error(text: str) -> None:
+    with pytest.raises(ValueError):
+        unittests.parse(text)
+
+
+def test_an_odd_report_is_a_failed_check_not_a_grader_error() -> None:
+    passed, failed = unittests._read(b'{"test_suites": 5}')
+    assert passed == [] and failed and "unreadable test report" in failed[0]
+    passed, failed = unittests._read(b"\xff\xfe not json")
+    assert passed == [] and failed
