@@ -180,10 +180,16 @@ def results(rep: dict[str, Any], elapsed: float, sandbox_lines: list[str] | None
                             {"name": "score", "value": rep["score"], "order": "desc"}]}
 
 
-def _root_only(paths: list[Path]) -> None:
+def _root_only(root: Path, paths: list[Path]) -> None:
     """Make the autograder's own folders root-only: the sandbox user then cannot read the
-    solutions, the hidden scenes' seeds or the results, even without a mount namespace."""
+    solutions, the hidden scenes' seeds or the results, even without a mount namespace.
+    Only folders inside the autograder's root are changed (a local run from a checkout
+    leaves the checkout as it is)."""
+    top = root.resolve()
     for path in paths:
+        path = path.resolve()
+        if path != top and top not in path.parents:
+            continue
         if path.is_dir() and not path.is_symlink() and path.stat().st_uid == 0:
             os.chmod(path, 0o700)
 
@@ -206,7 +212,7 @@ def autograde(layout: Layout, rules: Rules, lab: int, root: Path, settings: Sett
         if os.geteuid() != 0 and not allow_unsandboxed:
             raise PermissionError(NOT_ROOT)
         if os.geteuid() == 0:
-            _root_only([root / "source", layout.root, PACKAGE.parent, out, submission])
+            _root_only(root, [root / "source", layout.root, PACKAGE.parent, out, submission])
         sub = extract.load(submission, lab, shadowing_names(layout))
         sub.name = "submission"
         # what batch grading hides, the same way: the checkouts, ../shared, in and out

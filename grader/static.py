@@ -102,6 +102,29 @@ QUOTED = re.compile(r'^"([A-Za-z0-9_.\-]+\.h)"\s*$')
 ANGLED = re.compile(r"^<([A-Za-z0-9_./\-]+)>\s*$")
 DEFINED_NAME = re.compile(r"^[ \t]*([A-Za-z_]\w*)")
 RESERVED = re.compile(r"^(_[A-Z_]|__)")
+# Library functions with names a program may well give its own variables or fields: refused
+# only where they name the function (a call, or its address taken as a value).
+COMMON_WORDS = {"read", "write", "open", "close", "time", "clock", "wait", "pause", "remove",
+                "rename", "link", "access", "stat", "select", "poll", "send", "recv", "bind",
+                "listen", "accept", "connect", "kill", "raise", "signal", "sleep", "dup",
+                "pipe", "mount", "system", "daemon", "times", "truncate", "glob", "creat",
+                "brk"}
+
+
+def _library_use(code: str, start: int, end: int) -> bool:
+    """Whether the word at code[start:end] names the library function: called, or used as a
+    value (after =, (, ,, return, ...), not a member (s->time) nor a declared name (float
+    time)."""
+    before = code[:start].rstrip()
+    if before.endswith((".", "->")):
+        return False
+    after = code[end:].lstrip()
+    if after.startswith("("):
+        return True
+    previous = re.search(r"(\w+)\s*\**\s*\Z", before)
+    if previous and previous.group(1) != "return":
+        return False  # float time, int *read: a declaration
+    return True
 IDENTIFIER = re.compile(r"\b[A-Za-z_]\w*\b")
 MARKER = re.compile(r'^# (\d+) "((?:[^"\\]|\\.)*)"((?: \d)*)\s*$')
 
@@ -189,8 +212,14 @@ def _banned_in(code: str, rules: LabRules, expanded: bool) -> list[tuple[int, st
     why = ("threads, processes, signals, system calls, files, clocks, exit hooks and inline "
            "assembly are not allowed in the lab's code")
     for match in BANNED_WORDS.finditer(code):
-        found.append((match.start(), match.group(0), why))
+        word = match.group(0)
+        if word in COMMON_WORDS and not _library_use(code, match.start(), match.end()):
+            continue
+        found.append((match.start(), word, why + (
+            f" (a variable or field named {word}: rename it)" if word in COMMON_WORDS else "")))
     for match in EXIT_CALL.finditer(code) if expanded else ():
+        if code[:match.start()].rstrip().endswith((".", "->")):
+            continue
         if match.group(2) is None or int(match.group(2)) == 0:
             found.append((match.start(), match.group(0).strip(),
                           "exit is allowed only as exit(N) with a literal N other than 0 (an "
