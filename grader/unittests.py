@@ -8,7 +8,11 @@ Two groups, two programs (the paths mk/test.mk documents for `make unit-labN`):
 Both are built in the build phase (`make -k`, so that one failing to build leaves the other,
 before any of the submission's code has run), then each runs in a workspace of its own with
 --json=FILE. A failed test is named suite::test with its first message; a report that is not
-a Criterion report (of any shape) is a failed check, not a grader error.
+a Criterion report (of any shape) is a failed check, not a grader error. The tests call the
+submission's code in its own process, so the report is checked against what the grader sees
+from outside: a report of passes from a program that did not exit 0 counts every test of it
+failed, and so does a test that passed with no check run (Criterion counts a test whose
+process exits 0 as passed).
 """
 
 from __future__ import annotations
@@ -65,7 +69,11 @@ def parse(text: str) -> tuple[list[str], list[str]]:
                     raise ValueError("a test that is not an object")
                 name = f"{suite.get('name', '?')}::{test.get('name', '?')}"
                 state = str(test.get("status", "")).upper()
-                if state == "PASSED":
+                if state == "PASSED" and test.get("assertions", 1) == 0:
+                    # Criterion counts a test whose process exits with status 0 as passed:
+                    # code under test that ends the process before any check earns nothing
+                    failed.append(f"{name}: ended before any of its checks ran")
+                elif state == "PASSED":
                     passed.append(name)
                 elif state in ("FAILED", "ERRORED", "CRASHED"):
                     messages = test.get("messages")
@@ -119,6 +127,11 @@ def run(sandbox: Sandbox, programs: dict[str, Path], harness: Path, lesson: bool
             ran = sandbox.run(["../bin/test", f"--json={REPORT}"], limits, ws)
             tests.log += ran.stdout + ran.stderr
             outcome = _read(ran.files[REPORT]) if REPORT in ran.files else ([], [])
+            if outcome[0] and not outcome[1] and not ran.ok:
+                # a report of passes from a program that failed, or was killed, was not
+                # written by the runner's summary: Criterion exits 0 when every test passed
+                outcome = [], [f"test_{'unit' if group == 'common' else 'lab' + number}: "
+                               f"its report says every test passed, but it {ran.describe()}"]
             if not outcome[0] and not outcome[1]:
                 outcome = [], [f"test_{'unit' if group == 'common' else 'lab' + number} gave "
                                f"no results ({ran.describe()})"]
