@@ -455,19 +455,26 @@ def noise(t: Table, quick: bool, size: tuple[int, int], log: Callable[[str], Non
 
 
 def grader_work(t: Table, stages: list[int]) -> None:
-    """Each lab's work metric as the grader computes it: reference / starter per step."""
+    """Each lab's work metric from the counting build's counters where they count what the
+    grader counts (the grader counts by valgrind, grader/work.py; instructions have no
+    counter here): reference / starter per step."""
     from grader.config import load_rules
-    from grader.grade import work_value
+    from grader.grade import steps_of
 
+    counters = {"sqrt_per_step": lambda d: d["flops"]["march"]["sqrt"]}
     rules = load_rules()
     for n in stages[1:]:
         metric = rules.lab(n).work_metric
-        if metric is None or metric in ("ymm", "calls"):
+        if metric not in counters:
             continue
+
+        def per_step(data: dict, metric: str = metric) -> float:
+            return float(counters[metric](data)) / steps_of(data)
+
         ratios = []
         for scene in TIMING:
-            ref = work_value(metric, counts(str(n), scene, GRADER_COUNT_SIZE))
-            start = work_value(metric, counts(str(n - 1), scene, GRADER_COUNT_SIZE))
+            ref = per_step(counts(str(n), scene, GRADER_COUNT_SIZE))
+            start = per_step(counts(str(n - 1), scene, GRADER_COUNT_SIZE))
             ratios.append(ref / start)
             t.put(f"gw.{n}.{short(scene)}", ref / start, ratio,
                   f"lab {n}'s {metric}, reference over starter, {scene} "
