@@ -16,8 +16,15 @@ files the grader asks for. The process runs
   the user left in the world-writable folders and its System V IPC objects;
 - with resource limits: RLIMIT_CPU, RLIMIT_AS, RLIMIT_FSIZE, RLIMIT_NPROC (per user, so a fork
   bomb stops at the limit), RLIMIT_NOFILE, no core files; with PATH as its only environment
-  variable; pinned to one CPU; in a session of its own, whose processes (and every other
-  process of the sandbox user) are killed when the run ends.
+  variable; on the CPUs no timing phase holds (or on the timing phase's own); in a session of
+  its own, whose processes (and every other process of the sandbox user) are killed when the
+  run ends;
+- for a render (Limits.new_processes False), under a seccomp filter (libseccomp) installed
+  before its exec, which no process can remove: fork, vfork and clone without CLONE_THREAD
+  fail with EPERM, clone3 with ENOSYS (so that the C library falls back to clone, where
+  the flags can be read), and every execve or execveat asks the helper, which lets the
+  run's own first `execs` through and refuses the rest. Threads are possible up to
+  RLIMIT_NPROC (1: none, in every lab but the threaded one); new processes never are.
 A trusted helper process (root, forked from the grader) sets the workspace up, waits for the
 program, measures it (wait4 of the program alone) and, once no process of the sandbox user is
 left, reads the requested files with openat and O_NOFOLLOW from the workspace's directory
@@ -35,8 +42,10 @@ import os
 import pwd
 import resource  # loaded before any child runs: os.wait4 needs it, and a child cannot
 # import anything once its root has changed
+import select
 import shutil
 import signal
+import socket
 import stat
 import struct
 import subprocess
@@ -49,7 +58,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-USER_POOL = ("sphere-grader", "sphere-grader2", "sphere-grader3", "sphere-grader4")
+# The pool: four users, or one per CPU on a larger machine (a parallel batch holds one per job)
+USER_POOL = tuple(f"sphere-grader{'' if i == 1 else i}"
+                  for i in range(1, max(4, os.cpu_count() or 1) + 1))
 SPARE_UID = 1_900_000_000  # the pool's fallback uids when useradd is impossible
 SAFE_PATH = "/usr/local/bin:/usr/bin:/bin"
 OUTPUT_CAP = 1 << 20  # bytes of stdout and stderr kept from one run
@@ -74,6 +85,48 @@ _RECORD = struct.Struct("<iqqqq")  # wait status, utime us, stime us, maxrss kB,
 _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
 _libc.syscall.restype = ctypes.c_long
 
+# ---- the process policy: libseccomp, through ctypes --------------------------------------
+# A render may make threads (up to RLIMIT_NPROC) but never a new process: the filter refuses
+# fork, vfork and clone without CLONE_THREAD (EPERM), answers clone3 with ENOSYS (its flags
+# are in memory, where a filter cannot look; the C library then falls back to clone), and
+# sends every execve and execveat to the helper (user notification), which lets the run's
+# own first exec (or valgrind's two) continue and refuses every later one with EPERM.
+_SCMP_ACT_ALLOW, _SCMP_ACT_NOTIFY, _SCMP_ACT_ERRNO = 0x7FFF0000, 0x7FC00000, 0x00050000
+_SCMP_CMP_MASKED_EQ = 7
+_CLONE_THREAD = 0x00010000
+_EPERM, _ENOSYS = 1, 38
+_NOTIF_RECV, _NOTIF_SEND = 0xC0502100, 0xC0182101  # SECCOMP_IOCTL_NOTIF_{RECV,SEND}
+_NOTIF_SIZE, _NOTIF_FLAG_CONTINUE = 80, 1
+_RESPONSE = struct.Struct("<QqiI")  # struct seccomp_notif_resp: id, val, error, flags
+
+
+class _ArgCmp(ctypes.Structure):
+    _fields_ = [("arg", ctypes.c_uint), ("op", ctypes.c_int), ("datum_a", ctypes.c_uint64),
+                ("datum_b", ctypes.c_uint64)]
+
+
+def _load_seccomp() -> tuple[ctypes.CDLL | None, dict[str, int]]:
+    """libseccomp and the numbers of the system calls the policy names (empty without it)."""
+    try:
+        lib = ctypes.CDLL(ctypes.util.find_library("seccomp") or "libseccomp.so.2",
+                          use_errno=True)
+    except OSError:
+        return None, {}
+    lib.seccomp_init.restype = ctypes.c_void_p
+    lib.seccomp_init.argtypes = [ctypes.c_uint32]
+    lib.seccomp_rule_add_array.argtypes = [ctypes.c_void_p, ctypes.c_uint32, ctypes.c_int,
+                                           ctypes.c_uint, ctypes.POINTER(_ArgCmp)]
+    lib.seccomp_load.argtypes = [ctypes.c_void_p]
+    lib.seccomp_notify_fd.argtypes = [ctypes.c_void_p]
+    lib.seccomp_release.argtypes = [ctypes.c_void_p]
+    lib.seccomp_syscall_resolve_name.argtypes = [ctypes.c_char_p]
+    numbers = {name: lib.seccomp_syscall_resolve_name(name.encode())
+               for name in ("fork", "vfork", "clone", "clone3", "execve", "execveat")}
+    return lib, numbers
+
+
+_seccomp, _SYSCALLS = _load_seccomp()
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -89,6 +142,8 @@ class Limits:
     open_files: int = 256
     disk_bytes: int = 512 << 20
     inodes: int = 8192
+    new_processes: bool = True  # False: the process policy (threads only, `execs` execs)
+    execs: int = 1  # execs the run itself makes (valgrind: its launcher and its tool)
 
 
 @dataclass
@@ -228,6 +283,32 @@ def open_lock(path: Path) -> TextIO:
     return os.fdopen(fd, "r+")
 
 
+def core_lock_dir() -> Path:
+    """The folder of the per-core timing locks ($SPHERE_GRADER_CORE_LOCKS chooses another)."""
+    return Path(os.environ.get("SPHERE_GRADER_CORE_LOCKS", "") or private_lock_dir())
+
+
+def core_lock_path(cpu: int) -> Path:
+    """The lock a timing phase holds on a CPU it runs on (measure.cores())."""
+    return core_lock_dir() / f"core{cpu}.lock"
+
+
+def held_cpus(cpus: Sequence[int]) -> set[int]:
+    """Those of cpus whose core lock a timing phase holds now (a glance: it may change)."""
+    held = set()
+    for cpu in cpus:
+        try:
+            handle = open_lock(core_lock_path(cpu))
+        except OSError:
+            continue
+        with handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                held.add(cpu)
+    return held
+
+
 def _lock_pool_user() -> tuple[list[TextIO], int]:
     """Hold the lock of the first free user of the pool; wait for the first when all are busy."""
     folder = private_lock_dir()
@@ -297,9 +378,11 @@ class _Plan:
     uid: int
     gid: int
     dedicated: bool
-    cpu: int | None
+    cpus: list[int] | None
     limits: list[tuple[int, int]]
     result_fd: int
+    policy_fd: int = -1       # the process policy: the socket its listener comes back on
+    execs: int = 1
 
 
 def _write_file(dirfd: int, name: bytes, data: bytes, mode: int) -> None:
@@ -518,13 +601,87 @@ def _read_at(workfd: int, path: bytes, cap: int, uid: int | None) -> tuple[bytes
         os.close(fd)
 
 
-def _helper(plan: _Plan, program: int, rootfd: int) -> None:
+def _serve(listener: int, program: int, execs: int) -> None:
+    """Answer the process policy's questions until the program has exited: its first `execs`
+    execve/execveat calls continue (they are the sandbox's own, made before any code of the
+    submission runs), every later one fails with EPERM."""
+    pidfd = os.pidfd_open(program)
+    poller = select.poll()
+    poller.register(listener, select.POLLIN)
+    poller.register(pidfd, select.POLLIN)
+    granted = 0
+    try:
+        while True:
+            events = dict(poller.poll())
+            if pidfd in events:
+                return
+            mask = events.get(listener, 0)
+            if mask & select.POLLIN:
+                request = bytearray(_NOTIF_SIZE)
+                try:
+                    fcntl.ioctl(listener, _NOTIF_RECV, request, True)
+                except OSError:  # the caller is gone (ENOENT) or a signal came
+                    continue
+                ident = struct.unpack_from("<Q", request)[0]
+                if granted < execs:
+                    granted += 1
+                    reply = _RESPONSE.pack(ident, 0, 0, _NOTIF_FLAG_CONTINUE)
+                else:
+                    reply = _RESPONSE.pack(ident, 0, -_EPERM, 0)
+                with contextlib.suppress(OSError):
+                    fcntl.ioctl(listener, _NOTIF_SEND, reply)
+            elif mask:  # no task uses the filter any more
+                poller.unregister(listener)
+    finally:
+        os.close(pidfd)
+        os.close(listener)
+
+
+def _install_policy(channel: socket.socket) -> None:
+    """In the program, before its exec: the filter, and its listener sent to the helper."""
+    lib = _seccomp
+    assert lib is not None
+    ctx = lib.seccomp_init(_SCMP_ACT_ALLOW)
+    if not ctx:
+        raise OSError(ctypes.get_errno(), "seccomp_init")
+    try:
+        n = _SYSCALLS
+        deny = _SCMP_ACT_ERRNO | _EPERM
+        no_thread = (_ArgCmp * 1)(_ArgCmp(0, _SCMP_CMP_MASKED_EQ, _CLONE_THREAD, 0))
+        rules = [(deny, n["fork"], None), (deny, n["vfork"], None),
+                 (deny, n["clone"], no_thread), (_SCMP_ACT_ERRNO | _ENOSYS, n["clone3"], None),
+                 (_SCMP_ACT_NOTIFY, n["execve"], None), (_SCMP_ACT_NOTIFY, n["execveat"], None)]
+        for action, number, compare in rules:
+            _check(lib.seccomp_rule_add_array(ctx, action, number, 1 if compare else 0,
+                                              compare), "seccomp_rule_add")
+        _check(lib.seccomp_load(ctx), "seccomp_load")
+        listener = lib.seccomp_notify_fd(ctx)
+        if listener < 0:
+            raise OSError(-listener, "seccomp_notify_fd")
+        socket.send_fds(channel, [b"n"], [listener])
+    finally:
+        lib.seccomp_release(ctx)
+        channel.close()
+
+
+def _helper(plan: _Plan, program: int, rootfd: int, channel: socket.socket | None) -> None:
     """The helper after the fork: wait for the program, measure it, hand back its files."""
     low = 3  # close the rest, Popen's error pipe among them: Popen returns at the exec
-    for fd in sorted({plan.result_fd, rootfd}):
+    keep = {plan.result_fd, rootfd} | ({channel.fileno()} if channel is not None else set())
+    for fd in sorted(keep):
         os.closerange(low, fd)
         low = fd + 1
     os.closerange(low, 1 << 16)
+    if channel is not None:  # the process policy: its listener, unless the program failed
+        listener = -1
+        try:
+            _, fds, _, _ = socket.recv_fds(channel, 1, 1)
+            listener = fds[0] if fds else -1
+        except OSError:
+            pass
+        channel.close()
+        if listener >= 0:
+            _serve(listener, program, plan.execs)
     _, status, usage = os.wait4(program, 0)
     if not plan.namespaces and plan.dedicated:
         _kill_user(plan.uid, plan.gid)
@@ -556,21 +713,26 @@ def _child(plan: _Plan) -> None:
     else:
         rootfd = os.open(plan.root, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
         _stage(plan, rootfd, False)
+    channel = socket.socketpair() if plan.policy_fd >= 0 else None
     pid = os.fork()
     if pid != 0:
         try:
-            _helper(plan, pid, rootfd)
+            if channel is not None:
+                channel[1].close()
+            _helper(plan, pid, rootfd, channel[0] if channel is not None else None)
         finally:
             os._exit(0)
     # the program: PID 1 of its namespace, if any
     os.close(plan.result_fd)
+    if channel is not None:
+        channel[0].close()
     if plan.namespaces & _CLONE_NEWPID:
         _mount(b"proc", b"/proc", b"proc", _MS_NOSUID | _MS_NODEV | _MS_NOEXEC)
     os.fchdir(rootfd)
     os.chdir(b"work")
     os.close(rootfd)
-    if plan.cpu is not None:
-        os.sched_setaffinity(0, {plan.cpu})
+    if plan.cpus:
+        os.sched_setaffinity(0, set(plan.cpus))
     for kind, value in plan.limits:
         resource.setrlimit(kind, (value, value + 1 if kind == resource.RLIMIT_CPU else value))
     os.umask(0o077)
@@ -579,6 +741,8 @@ def _child(plan: _Plan) -> None:
         os.setgid(plan.gid)
         os.setuid(plan.uid)
         _libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if channel is not None:  # last: nothing after it may fork
+        _install_policy(channel[1])
 
 
 # ---- the grader side ---------------------------------------------------------------------
@@ -629,10 +793,40 @@ class Sandbox:
     base: Path
     namespaces: tuple[str, ...] = ()
     hidden: list[Path] = field(default_factory=list)
-    cpu: int | None = None
+    all_cpus: tuple[int, ...] = ()  # the CPUs the grader may use (empty: no affinity here)
     notes: list[str] = field(default_factory=list)
     exposed: list[str] = field(default_factory=list)  # hidden paths the user can read
     runs: int = 0
+    cpus: frozenset[int] | None = None  # a timing phase's own CPUs, while it holds them
+    process_policy: bool = False  # the seccomp filter works here (probed)
+
+    def run_cpus(self) -> list[int] | None:
+        """The CPUs of the next run: the timing phase's own while one holds its cores
+        (pinned()), else every CPU no timing phase holds (all of them when every one is
+        held), so that a build or a picture never runs on a core that is being timed."""
+        if not self.all_cpus:
+            return None
+        if self.cpus:
+            return sorted(self.cpus)
+        held = held_cpus(self.all_cpus)
+        return [c for c in self.all_cpus if c not in held] or list(self.all_cpus)
+
+    @contextlib.contextmanager
+    def pinned(self, cpus: Sequence[int]) -> Iterator[None]:
+        """Runs (and the grader's own thread: its picture checks) on cpus for the block."""
+        before = self.cpus
+        self.cpus = frozenset(cpus)
+        old = None
+        with contextlib.suppress(AttributeError, OSError):
+            old = os.sched_getaffinity(0)
+            os.sched_setaffinity(0, set(cpus))
+        try:
+            yield
+        finally:
+            self.cpus = before
+            if old is not None:
+                with contextlib.suppress(OSError):
+                    os.sched_setaffinity(0, old)
 
     @property
     def namespace(self) -> bool:
@@ -643,7 +837,8 @@ class Sandbox:
         return {"dedicated_user": self.identity.dedicated,
                 "private_root": "mount" in ns, "capped_tmpfs": "mount" in ns,
                 "network_namespace": "network" in ns, "pid_namespace": "pid" in ns,
-                "ipc_namespace": "ipc" in ns, "hidden_folders_unreadable": not self.exposed}
+                "ipc_namespace": "ipc" in ns, "hidden_folders_unreadable": not self.exposed,
+                "process_policy": self.process_policy}
 
     def missing(self) -> list[str]:
         """Each protection this sandbox lacks, in a sentence."""
@@ -661,7 +856,10 @@ class Sandbox:
             "ipc_namespace": "no IPC namespace: System V IPC is shared (the sandbox user's "
                              "objects are removed after each run)",
             "hidden_folders_unreadable": "readable by submissions: " + ", ".join(
-                self.exposed)}
+                self.exposed),
+            "process_policy": "no seccomp filter (libseccomp or the kernel's user "
+                              "notification missing): only RLIMIT_NPROC keeps renders from "
+                              "starting processes, so where threads are allowed so is fork"}
         return [why[k] for k, ok in have.items() if not ok]
 
     def describe(self) -> dict[str, object]:
@@ -670,7 +868,7 @@ class Sandbox:
                 self.identity.dedicated, "namespaces": list(self.namespaces),
                 "mount_namespace": self.namespace, "private_tmp": self.namespace,
                 "protections": self.protections(), "missing": self.missing(),
-                "hidden": [str(p) for p in self.hidden], "cpu": self.cpu,
+                "hidden": [str(p) for p in self.hidden], "cpus": list(self.all_cpus),
                 "base": str(self.base), "notes": list(self.notes)}
 
     def _limits(self, limits: Limits, nproc: int) -> list[tuple[int, int]]:
@@ -704,8 +902,10 @@ class Sandbox:
             folders=sorted(folders), writable=[enc(w) for w in ws.writable],
             collect=[enc(c) for c in ws.collect], collect_bytes=ws.collect_bytes,
             disk_bytes=limits.disk_bytes, inodes=limits.inodes, uid=self.identity.uid,
-            gid=self.identity.gid, dedicated=self.identity.dedicated, cpu=self.cpu,
-            limits=self._limits(limits, nproc), result_fd=result_fd)
+            gid=self.identity.gid, dedicated=self.identity.dedicated, cpus=self.run_cpus(),
+            limits=self._limits(limits, nproc), result_fd=result_fd,
+            policy_fd=0 if not limits.new_processes and self.process_policy else -1,
+            execs=limits.execs)
 
     def run(self, argv: Sequence[str], limits: Limits, ws: Workspace | None = None,
             output_cap: int = OUTPUT_CAP) -> Result:
@@ -719,6 +919,9 @@ class Sandbox:
         nproc = limits.processes
         if not self.identity.dedicated:
             nproc += user_tasks(self.identity.uid)
+        executable = None  # the policy lets one exec through: no search along PATH
+        if not limits.new_processes and self.process_policy and "/" not in argv[0]:
+            executable = shutil.which(argv[0], path=SAFE_PATH) or argv[0]
         root = None
         if not self.namespaces:
             root = Path(tempfile.mkdtemp(prefix="ws-", dir=self.base))
@@ -728,7 +931,7 @@ class Sandbox:
                     tempfile.TemporaryFile() as res:
                 plan = self._plan(ws, limits, nproc, root, res.fileno())
                 start = time.perf_counter()
-                proc = subprocess.Popen(list(argv), cwd="/", env=env,
+                proc = subprocess.Popen(list(argv), executable=executable, cwd="/", env=env,
                                         stdin=subprocess.DEVNULL, stdout=out, stderr=err,
                                         start_new_session=True, pass_fds=(res.fileno(),),
                                         preexec_fn=lambda: _child(plan))
@@ -868,14 +1071,26 @@ def _reap() -> None:
             return
 
 
-def _pick_cpu(index: int) -> int | None:
-    """One CPU per pool user (the last for the first), so that two graders building at once
-    do not share one."""
+def _allowed_cpus() -> tuple[int, ...]:
     try:
-        cpus = sorted(os.sched_getaffinity(0))
+        return tuple(sorted(os.sched_getaffinity(0)))
     except (AttributeError, OSError):
-        return None
-    return cpus[-1 - index % len(cpus)] if cpus else None
+        return ()
+
+
+def _probe_policy(box: Sandbox) -> bool:
+    """Whether the process policy's filter can be installed here (libseccomp, and a kernel
+    with seccomp's user notification: Linux 5.5)."""
+    if _seccomp is None or any(n < 0 for n in _SYSCALLS.values()):
+        return False
+    box.process_policy = True
+    try:
+        if box.run(["true"], Limits(wall_s=20, processes=1, new_processes=False)).ok:
+            return True
+    except (OSError, subprocess.SubprocessError):
+        pass
+    box.process_policy = False
+    return False
 
 
 def _probe_namespaces(box: Sandbox) -> tuple[str, ...]:
@@ -922,9 +1137,9 @@ def acquire(hidden: Sequence[Path] = (), pin: bool = True) -> Iterator[Sandbox]:
 
     hidden: folders the sandboxed processes must not see (the checkouts, the submissions,
     the outputs): outside the run's own root anyway with namespaces; without, their
-    readability is probed and reported. pin: run on one CPU. As root, the user is one of
-    USER_POOL (created when missing; a spare uid without a passwd entry when useradd fails);
-    never root itself.
+    readability is probed and reported. pin: run on the CPUs no timing phase holds. As
+    root, the user is one of USER_POOL (created when missing; a spare uid without a passwd
+    entry when useradd fails); never root itself.
     """
     _libc.prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)
     notes: list[str] = []
@@ -948,11 +1163,12 @@ def acquire(hidden: Sequence[Path] = (), pin: bool = True) -> Iterator[Sandbox]:
         identity = Identity(entry.pw_name, entry.pw_uid, entry.pw_gid, False)
     base = Path(tempfile.mkdtemp(prefix=f"sphere-{identity.name}-"))
     os.chmod(base, 0o711)  # without namespaces the sandbox user passes through, not lists
-    box = Sandbox(identity, base, (), existing, _pick_cpu(index) if pin else None, notes)
+    box = Sandbox(identity, base, (), existing, _allowed_cpus() if pin else (), notes)
     try:
         box.kill_leftovers()
         if os.geteuid() == 0:
             box.namespaces = _probe_namespaces(box)
+        box.process_policy = _probe_policy(box)
         if identity.dedicated:
             box.exposed = _probe_exposed(box, existing)
         box.notes.extend(box.missing())

@@ -51,6 +51,57 @@ int main(void) {
     return 0;
 }
 """
+SPAWN = r"""
+#define _GNU_SOURCE
+#include <errno.h>
+#include <fcntl.h>
+#include <pthread.h>
+#include <spawn.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/syscall.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <linux/sched.h>
+extern char **environ;
+static void *work(void *arg) { return arg; }
+static void report(const char *what, long ok) { printf("%s=%s\n", what, ok ? "yes" : "no"); }
+int main(void) {
+    pthread_t t;
+    int made = pthread_create(&t, 0, work, 0) == 0;
+    if (made) pthread_join(t, 0);
+    report("thread", made);
+    pid_t p = fork();
+    if (p == 0) _exit(0);
+    report("fork", p > 0);
+    p = vfork();
+    if (p == 0) _exit(0);
+    report("vfork", p > 0);
+    char *argv[] = {"true", 0};
+    pid_t child;
+    report("posix_spawn", posix_spawn(&child, "/bin/true", 0, 0, argv, environ) == 0);
+    report("system", system("exit 0") == 0);
+    struct clone_args args;
+    memset(&args, 0, sizeof args);
+    args.exit_signal = SIGCHLD;
+    long c = syscall(SYS_clone3, &args, sizeof args);
+    if (c == 0) _exit(0);
+    report("clone3", c > 0);
+    printf("clone3_errno=%s\n", c < 0 ? strerrorname_np(errno) : "-");
+    c = syscall(SYS_clone, SIGCHLD, 0, 0, 0, 0);
+    if (c == 0) _exit(0);
+    report("clone", c > 0);
+    int fd = open("/bin/true", O_RDONLY | O_CLOEXEC);
+    fflush(stdout);
+    syscall(SYS_execveat, fd, "", argv, environ, AT_EMPTY_PATH);
+    report("execveat", 0);
+    fflush(stdout);
+    execve("/bin/true", argv, environ);
+    report("execve", 0);
+    printf("execve_errno=%s\n", strerrorname_np(errno));
+    return 0;
+}
+"""
 SHM = r"""
 #include <stdio.h>
 #include <sys/ipc.h>
@@ -80,10 +131,11 @@ def programs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("programs")
     os.chmod(folder, 0o700)
     out = {}
-    for name, source in (("bomb", BOMB), ("once", FORK_ONCE), ("hog", HOG), ("shm", SHM)):
+    for name, source in (("bomb", BOMB), ("once", FORK_ONCE), ("hog", HOG), ("shm", SHM),
+                         ("spawn", SPAWN)):
         (folder / f"{name}.c").write_text(source)
-        subprocess.run(["cc", "-O1", "-o", str(folder / name), str(folder / f"{name}.c")],
-                       check=True)
+        subprocess.run(["cc", "-O1", "-pthread", "-o", str(folder / name),
+                        str(folder / f"{name}.c")], check=True)
         out[name] = folder / name
     return out
 
@@ -156,11 +208,84 @@ def test_cpu_time_is_limited(box: sandbox.Sandbox) -> None:
     assert "CPU" in result.describe() or result.signal is not None
 
 
-def test_pinned_to_one_cpu(box: sandbox.Sandbox) -> None:
-    if box.cpu is None:
-        pytest.skip("no CPU affinity here")
+def _cpus_of_a_run(box: sandbox.Sandbox) -> str:
     result = _run(box, ["grep", "Cpus_allowed_list", "/proc/self/status"], Limits(wall_s=5))
-    assert result.stdout.split()[-1] == str(box.cpu)
+    return result.stdout.split()[-1]
+
+
+def test_a_timing_phase_pins_its_runs_to_its_cores(box: sandbox.Sandbox) -> None:
+    if not box.all_cpus:
+        pytest.skip("no CPU affinity here")
+    last = box.all_cpus[-1]
+    with box.pinned([last]):
+        assert _cpus_of_a_run(box) == str(last)
+        assert os.sched_getaffinity(0) == {last}, "the grader's own checks stay there too"
+    assert os.sched_getaffinity(0) == set(box.all_cpus)
+
+
+def test_other_runs_keep_off_a_core_being_timed(box: sandbox.Sandbox,
+                                                tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    if len(box.all_cpus) < 2:
+        pytest.skip("one CPU: nothing to keep off")
+    monkeypatch.setenv("SPHERE_GRADER_CORE_LOCKS", str(tmp_path))
+    held = box.all_cpus[0]
+    free = ",".join(str(c) for c in box.all_cpus[1:])
+    with sandbox.open_lock(sandbox.core_lock_path(held)) as handle:
+        import fcntl
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        assert sandbox.held_cpus(box.all_cpus) == {held}
+        listed = _cpus_of_a_run(box)
+    assert held not in _expand(listed) and _expand(listed) == _expand(free)
+    assert _expand(_cpus_of_a_run(box)) == set(box.all_cpus)
+
+
+def _expand(listing: str) -> set[int]:
+    out: set[int] = set()
+    for part in listing.split(","):
+        low, _, high = part.partition("-")
+        out |= set(range(int(low), int(high or low) + 1))
+    return out
+
+
+def _spawn(box: sandbox.Sandbox, programs: dict[str, Path], limits: Limits) -> dict[str, str]:
+    result = box.run(["../bin/spawn"], limits, Workspace(programs={"spawn": programs["spawn"]}))
+    assert result.ok, result.describe() + result.stderr
+    return dict(line.split("=", 1) for line in result.stdout.split())
+
+
+def test_the_process_policy_allows_threads_and_no_process(box: sandbox.Sandbox,
+                                                          programs: dict[str, Path]) -> None:
+    """The threaded lab's renders: threads up to RLIMIT_NPROC; fork, vfork, posix_spawn,
+    system, clone3 and clone without CLONE_THREAD refused; no exec after the run's own."""
+    if not box.process_policy:
+        pytest.skip("no seccomp filter here: " + "; ".join(box.missing()))
+    seen = _spawn(box, programs, Limits(wall_s=10, processes=8, new_processes=False))
+    assert seen["thread"] == "yes"
+    for what in ("fork", "vfork", "posix_spawn", "system", "clone3", "clone", "execveat",
+                 "execve"):
+        assert seen[what] == "no", what
+    assert seen["clone3_errno"] == "ENOSYS" and seen["execve_errno"] == "EPERM"
+    if box.identity.dedicated:
+        assert sandbox.user_tasks(box.identity.uid) == 0
+
+
+def test_without_threads_the_policy_refuses_both(box: sandbox.Sandbox,
+                                                 programs: dict[str, Path]) -> None:
+    """Every other lab's renders: RLIMIT_NPROC 1 as before, so a thread fails too."""
+    if not box.process_policy or not box.identity.dedicated:
+        pytest.skip("needs the filter and a sandbox user")
+    seen = _spawn(box, programs, Limits(wall_s=10, processes=1, new_processes=False))
+    assert {k: v for k, v in seen.items() if not k.endswith("errno")} == {
+        k: "no" for k in ("thread", "fork", "vfork", "posix_spawn", "system", "clone3",
+                          "clone", "execveat", "execve")}
+
+
+@ROOT_ONLY
+def test_builds_may_still_start_processes(box: sandbox.Sandbox,
+                                          programs: dict[str, Path]) -> None:
+    seen = _spawn(box, programs, Limits(wall_s=10, processes=16))
+    assert seen["fork"] == seen["posix_spawn"] == seen["thread"] == "yes"
 
 
 def test_inputs_are_read_only_and_outputs_come_back(box: sandbox.Sandbox,
