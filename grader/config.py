@@ -16,6 +16,7 @@ HIDDEN = PACKAGE / "hidden.toml"
 # (grader/marchcalls.py); ymm: a check of the binary whose instructions must also run
 WORK_METRICS = ("instructions_per_step", "sqrt_per_step", "ymm", "calls")
 STATIC_METRICS = ("ymm", "calls")  # checks of the binary, not ratios of counters
+CLOCKS = ("cpu", "wall")
 
 
 def sha256_file(path: Path) -> str:
@@ -64,6 +65,13 @@ class LabRules:
     intrinsics: bool
     milestones: tuple[Milestone, ...] = ()
     removes: tuple[str, ...] = ()  # starter files the lesson deletes: never filled in
+    clock: str | None = None  # the lab's own timing clock ("wall" for a threaded lab)
+    threads: int = 0  # threads allowed in its renders (0: none), and the cores a timing gets
+
+    @property
+    def timing_cores(self) -> int:
+        """How many dedicated cores a timing phase of this lab holds."""
+        return max(1, self.threads)
 
     def milestone_list(self) -> list[tuple[str, str, float]]:
         return [(m.suite, m.title, m.points) for m in self.milestones]
@@ -90,6 +98,7 @@ class Limits:
     memory_mib: int
     file_mib: int
     processes: int
+    threads: int = 16  # RLIMIT_NPROC of a threaded lab's renders: its threads, never a process
 
 
 @dataclass(frozen=True)
@@ -153,12 +162,19 @@ def load_rules(path: Path = TOLERANCES) -> Rules:
                                      f"{lab_points['milestones']:g}, its milestones add up to "
                                      f"{total:g}")
                 lab_points["milestones"] = total
+            clock = lab.get("clock")
+            if clock is not None and clock not in CLOCKS:
+                raise ValueError(f"[labs.{key}] clock {clock!r} is not one of {CLOCKS}")
+            threads = lab.get("threads", 0)
+            if not isinstance(threads, int) or isinstance(threads, bool) or threads < 0:
+                raise ValueError(f"[labs.{key}] threads: expected a count, got {threads!r}")
             labs[number] = LabRules(
                 lab=number, lesson=str(lab.get("lesson", "")), tiers=chosen,
                 points=lab_points, speed_target=lab.get("speed_target"), work_metric=metric,
                 work_target_ratio=lab.get("work_target_ratio"),
                 ymm_min=int(lab.get("ymm_min", 32)), intrinsics=bool(lab.get("intrinsics")),
-                milestones=milestones, removes=tuple(str(f) for f in lab.get("removes", [])))
+                milestones=milestones, removes=tuple(str(f) for f in lab.get("removes", [])),
+                clock=clock, threads=threads)
         timing = data["timing"]
         limits = data["limits"]
         scenes = data["scenes"]
@@ -172,7 +188,8 @@ def load_rules(path: Path = TOLERANCES) -> Rules:
                           float(timing["max_spread"]), int(timing["reruns"])),
             limits=Limits(float(limits["build_s"]), float(limits["test_s"]),
                           float(limits["run_s"]), int(limits["memory_mib"]),
-                          int(limits["file_mib"]), int(limits["processes"])),
+                          int(limits["file_mib"]), int(limits["processes"]),
+                          int(limits.get("threads", 16))),
             size=_pair(scenes["size"], "scenes.size"),
             count_size=_pair(scenes["count_size"], "scenes.count_size"),
             public=tuple(scenes["public"]), timing_scenes=tuple(scenes["timing"]), labs=labs,

@@ -145,17 +145,24 @@ class Session:
         self.timing_rules = replace(
             t, warmup=t.warmup if settings.warmup is None else settings.warmup,
             rounds=settings.rounds or t.rounds, reruns=t.reruns if settings.reruns is None
-            else settings.reruns, clock=settings.clock or t.clock,
+            else settings.reruns, clock=settings.clock or self.lab_rules.clock or t.clock,
             max_spread=t.max_spread if settings.max_spread is None else settings.max_spread)
         lim = rules.limits
         run_s = settings.run_s or lim.run_s
-        self.run_limits = Limits(wall_s=run_s, cpu_s=int(run_s) + 1,
+        # A render never starts a process (the sandbox's process policy); threads only in a
+        # lab that allows them, up to RLIMIT_NPROC (1: none). Its CPU limit covers every
+        # thread on every core a timing phase holds.
+        threads = lim.threads if self.lab_rules.threads else 1
+        self.timing_cores = self.lab_rules.timing_cores
+        self.run_limits = Limits(wall_s=run_s, cpu_s=int(run_s * self.timing_cores) + 1,
                                  memory_bytes=lim.memory_mib * MiB,
-                                 file_bytes=lim.file_mib * MiB, processes=1,
-                                 disk_bytes=2 * lim.file_mib * MiB, inodes=64)
+                                 file_bytes=lim.file_mib * MiB, processes=threads,
+                                 disk_bytes=2 * lim.file_mib * MiB, inodes=64,
+                                 new_processes=False)
         work_s = max(120.0, 30 * run_s)  # valgrind runs 20 to 50 times slower
         self.work_limits = replace(self.run_limits, wall_s=work_s, cpu_s=int(work_s),
-                                   memory_bytes=2 * lim.memory_mib * MiB)
+                                   memory_bytes=2 * lim.memory_mib * MiB,
+                                   execs=2)  # valgrind's launcher execs its tool
         self.build_limits = Limits(wall_s=lim.build_s, cpu_s=int(lim.build_s),
                                    memory_bytes=2 * lim.memory_mib * MiB,
                                    file_bytes=4 * lim.file_mib * MiB,
@@ -328,7 +335,7 @@ class Session:
             return out
         renders = {"starter": self.trusted.starter.render,
                    "solution": self.trusted.solution.render}
-        with measure.exclusive():
+        with self.timing_phase():
             for scene, variant in self.timed:
                 self.log(f"calibrating on {variant.label}")
                 timing = self._alternate(renders, variant)
@@ -337,6 +344,14 @@ class Session:
                                             "timing": timing.as_dict()}
         self.calibration = out
         return out
+
+    @contextlib.contextmanager
+    def timing_phase(self) -> Iterator[list[int]]:
+        """Hold the lab's dedicated cores (one, or `threads` for a threaded lab) and run
+        every timed render, and the grader's own checks between them, on them alone."""
+        with measure.cores(self.timing_cores, self.sandbox.all_cpus) as cpus, \
+                self.sandbox.pinned(cpus):
+            yield cpus
 
     def render_workspace(self, binary: Path, scene: Scene, collect: bool) -> Workspace:
         """Every run of a renderer looks the same to it: its scene freshly written as
@@ -756,6 +771,7 @@ class Session:
         if self.joint and self.trusted.solution is not None:
             solution = self.trusted.solution.render
         speedups, targets = [], []
+        held: list[int] = []
         floor, fraction = self.rules.speed_floor, self.rules.reference_fraction
         by_label = {row["scene"] + " " + row["size"]: row for row in report["scenes"]}
         renders = {"student": binary.render, "starter": starter}
@@ -764,7 +780,8 @@ class Session:
         gated = bool((report["unit_tests"].get("lesson") or {}).get("failed")) and (
             not self.lab_rules.milestones)  # a lab's milestones earn points, gate nothing
         try:
-            with measure.exclusive():
+            with self.timing_phase() as cpus:
+                held = cpus
                 for scene, variant in self.timed:
                     self.log(f"timing {report['submission']} on {variant.label}")
                     timing = self._alternate(renders, variant)
@@ -808,6 +825,7 @@ class Session:
         report["speed"] = {"geomean_speedup": score.geomean(speedups),
                            "geomean_counted": g, "geomean_target": t, "floor": floor,
                            "fraction": frac, "clock": self.timing_rules.clock,
+                           "cores": held,
                            "capped_at_target": True, "target_from": (
                                "reference solution (same run)" if solution is not None else
                                "reference solution (calibration)" if self.calibration and

@@ -5,9 +5,16 @@ Each round runs every build once, in the same order. The spread of a build is
 another set of rounds is added, up to `reruns` times, and the scene is then marked unstable
 (its minimum still counts). Times are the grader's own: user + system CPU time of the child
 from wait4 ("cpu"), or the elapsed time of the whole process ("wall"); nothing the program
-prints is used. One machine-wide lock keeps two timing phases from ever running at once: a
-file in the grader's private lock folder (/run/sphere-grader as root), never in a folder a
-sandboxed program could write, opened without following links and never chmod-ed.
+prints is used.
+
+Each timing phase holds cores of its own (cores()): one lock per CPU (`coreN.lock`), one core
+for a lab without threads and `threads` cores for a threaded lab, so that timing phases run
+side by side, each on cores no other timing phase and no other run of the grader uses
+(sandbox.Sandbox.run_cpus). The locks are files in the grader's private lock folder
+(/run/sphere-grader as root), never in a folder a sandboxed program could write, opened
+without following links and never chmod-ed. The machine-wide `timing.lock` of earlier
+versions, which held it alone for a whole phase, is held shared for the phase, so that
+such a grader still never times beside this one.
 """
 
 from __future__ import annotations
@@ -15,12 +22,14 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
+import random
 import statistics
-from collections.abc import Callable, Iterator
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from grader.sandbox import Result, open_lock, private_lock_dir
+from grader.sandbox import Result, core_lock_dir, core_lock_path, open_lock, private_lock_dir
 
 
 class RunFailed(Exception):
@@ -71,8 +80,53 @@ def lock_path() -> Path:
 
 
 @contextlib.contextmanager
+def cores(count: int, cpus: Sequence[int] = (), poll_s: float = 0.1) -> Iterator[list[int]]:
+    """Hold `count` cores for a timing phase, the lowest free ones of `cpus` (default: those
+    the grader may use), waiting until that many are free; yields their numbers.
+
+    The cores are taken together, under a short allocation lock, so that two phases that
+    need two cores each never hold one each and wait for ever."""
+    allowed = sorted(cpus) or sorted(os.sched_getaffinity(0))
+    if count < 1 or count > len(allowed):
+        raise ValueError(f"a timing phase needs {count} cores; the grader may use "
+                         f"{len(allowed)} ({', '.join(map(str, allowed))})")
+    held: list[tuple[int, object]] = []
+    with open_lock(lock_path()) as legacy, open_lock(
+            core_lock_dir() / "cores.lock") as allocation:
+        fcntl.flock(legacy, fcntl.LOCK_SH)
+        try:
+            while True:
+                fcntl.flock(allocation, fcntl.LOCK_EX)
+                try:
+                    for cpu in allowed:
+                        handle = open_lock(core_lock_path(cpu))
+                        try:
+                            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                        except BlockingIOError:
+                            handle.close()
+                            continue
+                        held.append((cpu, handle))
+                        if len(held) == count:
+                            break
+                    if len(held) < count:
+                        for _, handle in held:
+                            handle.close()  # type: ignore[attr-defined]
+                        held = []
+                finally:
+                    fcntl.flock(allocation, fcntl.LOCK_UN)
+                if held:
+                    break
+                time.sleep(poll_s * (0.5 + random.random()))
+            yield [cpu for cpu, _ in held]
+        finally:
+            for _, handle in held:
+                handle.close()  # type: ignore[attr-defined]
+
+
+@contextlib.contextmanager
 def exclusive(path: Path | None = None) -> Iterator[None]:
-    """Hold the machine-wide timing lock for the duration of the block."""
+    """Hold the machine-wide timing lock alone for the duration of the block (what earlier
+    versions did around every timing phase)."""
     target = path or lock_path()
     with open_lock(target) as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)
@@ -93,7 +147,7 @@ def alternate(runners: dict[str, Runner], warmup: int, rounds: int, max_spread: 
               reruns: int, clock: str = "cpu") -> Timing:
     """Run the builds in turn and collect their times; raises RunFailed on a bad run.
 
-    The caller holds the lock (exclusive()) around all its timing phases.
+    The caller holds its cores (cores()) around all its timing phases.
     """
     if rounds < 1:
         raise ValueError("at least one round")

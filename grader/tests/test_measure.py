@@ -140,3 +140,81 @@ def test_timing_phases_never_overlap(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert len(spans) == 3
     for (_, end), (start, _) in zip(spans, spans[1:], strict=False):
         assert start >= end
+
+
+@pytest.fixture()
+def core_locks(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """Core locks and the old machine-wide lock of this test alone."""
+    monkeypatch.setenv("SPHERE_GRADER_CORE_LOCKS", str(tmp_path))
+    monkeypatch.setenv("SPHERE_GRADER_TIMING_LOCK", str(tmp_path / "timing.lock"))
+    return tmp_path
+
+
+def test_timing_phases_get_cores_of_their_own(core_locks: Path) -> None:
+    """Three one-core phases on three CPUs run at once, each on another core; a fourth
+    waits for one of them."""
+    got: list[tuple[int, float, float]] = []
+    lock = threading.Lock()
+
+    def phase() -> None:
+        with measure.cores(1, [4, 5, 6], poll_s=0.02) as cpus:
+            start = time.monotonic()
+            time.sleep(0.3)
+            with lock:
+                got.append((cpus[0], start, time.monotonic()))
+
+    threads = [threading.Thread(target=phase) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    got.sort(key=lambda g: g[1])
+    first = got[:3]
+    assert sorted(c for c, _, _ in first) == [4, 5, 6]
+    assert max(s for _, s, _ in first) < min(e for _, _, e in first), "the three overlap"
+    assert got[3][1] >= min(e for _, _, e in first) - 0.01, "the fourth waited"
+    for cpu, start, end in got:  # no core ever had two phases at once
+        others = [g for g in got if g[0] == cpu and g[1] != start]
+        assert all(e <= start + 0.01 or s >= end - 0.01 for _, s, e in others)
+
+
+def test_a_threaded_lab_takes_its_cores_together(core_locks: Path) -> None:
+    """Two-core phases on three CPUs: one at a time (never one core each, waiting)."""
+    spans: list[tuple[list[int], float, float]] = []
+
+    def phase() -> None:
+        with measure.cores(2, [0, 1, 2], poll_s=0.02) as cpus:
+            start = time.monotonic()
+            time.sleep(0.2)
+            spans.append((cpus, start, time.monotonic()))
+
+    threads = [threading.Thread(target=phase) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=10)
+    assert len(spans) == 3 and all(len(set(c)) == 2 for c, _, _ in spans)
+    spans.sort(key=lambda s: s[1])
+    for (_, _, end), (_, start, _) in zip(spans, spans[1:]):
+        assert start >= end - 0.01
+
+
+def test_more_cores_than_the_machine_is_refused(core_locks: Path) -> None:
+    with pytest.raises(ValueError, match="needs 3 cores"), measure.cores(3, [0, 1]):
+        pass
+
+
+def test_an_old_grader_still_times_alone(core_locks: Path) -> None:
+    """An earlier version's phase (the machine-wide lock, held alone) keeps a phase of
+    this one waiting, and the other way round."""
+    order: list[str] = []
+    with measure.exclusive():
+        def phase() -> None:
+            with measure.cores(1, [0]):
+                order.append("new")
+        t = threading.Thread(target=phase)
+        t.start()
+        time.sleep(0.3)
+        order.append("old done")
+    t.join()
+    assert order == ["old done", "new"]
