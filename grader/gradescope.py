@@ -41,7 +41,7 @@ set -euo pipefail
 export DEBIAN_FRONTEND=noninteractive
 apt-get update
 apt-get install -y --no-install-recommends build-essential pkg-config libcjson-dev \\
-    libcriterion-dev binutils python3 python3-venv
+    libcriterion-dev binutils libseccomp2 python3 python3-venv
 python3 -m venv /autograder/venv
 /autograder/venv/bin/pip install -r /autograder/source/repo/requirements.txt
 cd /autograder/source/repo
