@@ -514,7 +514,8 @@ class Session:
         report["build"] = {"ok": True, "log": _tail(log), "status": log.describe(),
                            "flags": binary.flags, "sha256": dict(binary.sha256)}
         found, listing = static.check_binary(self.sandbox, binary.render, self.build_limits,
-                                             self._starter_exports, self._starter_imports)
+                                             self._starter_exports, self._starter_imports,
+                                             threads=bool(self.lab_rules.threads))
         report["static"]["binary"] = found.problems
         if not found.ok:
             messages.extend(found.problems)

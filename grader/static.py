@@ -93,6 +93,17 @@ BANNED_ATTRIBUTES = re.compile(
 VECTOR_ATTRIBUTES = re.compile(r"^_*(vector_size|mode|ext_vector_type)_*$")
 ALLOWED_PRAGMAS = re.compile(r"#\s*pragma\s+(once|GCC\s+(unroll|ivdep|diagnostic|warning)|"
                              r"message)\b")
+# A threaded lab (`threads` in its rules) may make threads: OpenMP, and the thread (never the
+# process, signal or affinity) functions of pthreads and C11; the sandbox's process policy
+# still refuses every new process at run time.
+THREAD_HEADERS = {"pthread.h", "omp.h", "threads.h"}
+THREAD_PRAGMA = re.compile(r"#\s*pragma\s+omp\b")
+THREAD_WORDS = re.compile(
+    r"^(omp_\w+|GOMP_\w+|pthread_(t|attr_t|once_t|create|join|self|equal|once|exit|"
+    r"attr_(init|destroy|setstacksize|getstacksize|setdetachstate)|mutex_\w+|mutexattr_\w+|"
+    r"cond_\w+|condattr_\w+|barrier_\w+|barrierattr_\w+|spin_\w+|rwlock_\w+|"
+    r"rwlockattr_\w+|key_\w+|getspecific|setspecific)|thrd_(t|create|join|current|equal|"
+    r"yield|exit)|mtx_\w+|cnd_\w+|tss_\w+|call_once|once_flag)$")
 ALLOWED_DIRECTIVES = {"include", "define", "undef", "if", "ifdef", "ifndef", "elif", "else",
                       "endif", "error", "warning", "pragma"}
 DIRECTIVE = re.compile(r"^[ \t\f\v]*(#|%:)[ \t\f\v]*(\w*)(.*)$", re.M)
@@ -215,6 +226,8 @@ def _banned_in(code: str, rules: LabRules, expanded: bool) -> list[tuple[int, st
         word = match.group(0)
         if word in COMMON_WORDS and not _library_use(code, match.start(), match.end()):
             continue
+        if rules.threads and THREAD_WORDS.match(word):
+            continue
         found.append((match.start(), word, why + (
             f" (a variable or field named {word}: rename it)" if word in COMMON_WORDS else "")))
     for match in EXIT_CALL.finditer(code) if expanded else ():
@@ -244,7 +257,13 @@ def _banned_in(code: str, rules: LabRules, expanded: bool) -> list[tuple[int, st
     return found
 
 
+def _pragma_allowed(text: str, rules: LabRules) -> bool:
+    return bool(ALLOWED_PRAGMAS.match(text) or (rules.threads and THREAD_PRAGMA.match(text)))
+
+
 def _header_problem(header: str, rules: LabRules) -> str | None:
+    if rules.threads and header in THREAD_HEADERS:
+        return None
     if header in BANNED_HEADERS or header.startswith(BANNED_HEADER_DIRS):
         return ("threads, processes, dynamic loading, test and valgrind headers are not part "
                 "of this course")
@@ -295,7 +314,7 @@ def check_sources(sources: dict[str, bytes], rules: LabRules,
                     found.add(f"{where(match.start())}: #include <{header}>: {problem}")
             elif directive == "pragma":
                 text = "#pragma" + rest
-                if not ALLOWED_PRAGMAS.match(text.strip()):
+                if not _pragma_allowed(text.strip(), rules):
                     found.add(f"{where(match.start())}: {text.strip()}: pragmas that change "
                               "code generation are not allowed (the flags are the Makefile's)")
             elif directive in ("define", "undef"):
@@ -350,7 +369,7 @@ def check_preprocessed(text: str, lab_folder: str, rules: LabRules,
     for file, number, code in lines:
         stripped = code.lstrip()
         if stripped.startswith("#"):
-            if re.match(r"#\s*pragma\b", stripped) and not ALLOWED_PRAGMAS.match(stripped):
+            if re.match(r"#\s*pragma\b", stripped) and not _pragma_allowed(stripped, rules):
                 found.add(f"{file}:{number}: {stripped[:80]}: pragmas that change code "
                           "generation are not allowed (the flags are the Makefile's)")
             if not re.match(r"#\s*(define|undef|pragma)\b", stripped):
@@ -458,14 +477,17 @@ def exported_symbols(nm_defined: str) -> set[str]:
 
 def check_binary(sandbox: Sandbox, binary: Path, limits: Limits,
                  allowed_exports: set[str] | None = None,
-                 starter_imports: set[str] | None = None) -> tuple[Findings, str]:
+                 starter_imports: set[str] | None = None, threads: bool = False
+                 ) -> tuple[Findings, str]:
     """Imports, exports, segments and own instructions of a built renderer; returns the
     findings and the disassembly. What the starter's build imports (common/'s needs: the
-    clock of main.c, files) is allowed."""
+    clock of main.c, files) is allowed, and in a threaded lab the thread functions."""
     found = Findings()
     result, (imports, exports, segments, dump) = inspect(sandbox, binary, limits)
     for line in imports.splitlines():
         symbol = line.split()[-1].split("@")[0] if line.split() else ""
+        if threads and THREAD_WORDS.match(symbol):
+            continue
         if BANNED_IMPORTS.match(symbol) and symbol not in (starter_imports or set()):
             found.add(f"the renderer calls {symbol}(): threads, processes, signals, memory "
                       "protection and system calls are not allowed")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -205,3 +206,46 @@ def test_ymm_instructions_are_counted_in_a_real_binary(box: sandbox.Sandbox,
     _, dump = static.check_binary(box, binary, Limits(wall_s=30, processes=4))
     counts = static.ymm_by_function(dump, set())
     assert counts.get("add8", 0) >= 3
+
+
+THREADED = replace(LAB3, lab=9, threads=2)  # a lab whose rules allow threads
+OPENMP = ("#include <omp.h>\nvoid f(float *a, int n) {\n#pragma omp parallel for "
+          "schedule(dynamic)\n    for (int i = 0; i < n; i++) a[i] = omp_get_thread_num();\n}\n")
+PTHREADS = ("#include <pthread.h>\nstatic void *g(void *a) { return a; }\nvoid f(void) "
+            "{ pthread_t t; pthread_create(&t, 0, g, 0); pthread_join(t, 0); }\n")
+
+
+def test_threads_only_in_a_threaded_lab() -> None:
+    for text in (OPENMP, PTHREADS):
+        assert problems(text, LAB3), "no threads in a lab without them"
+        assert not problems(text, THREADED), problems(text, THREADED)
+    preprocessed = '# 1 "labs/lab9/march.c"\nvoid f(void) {\n#pragma omp parallel\n{}\n}\n'
+    assert not static.check_preprocessed(preprocessed, "labs/lab9", LAB3, []).ok
+    assert static.check_preprocessed(preprocessed, "labs/lab9", THREADED, []).ok
+
+
+@pytest.mark.parametrize("text", [
+    "#include <unistd.h>\nvoid f(void) { fork(); }\n",
+    "#include <spawn.h>\nvoid f(void) {}\n",
+    "#include <pthread.h>\n#include <signal.h>\nvoid f(pthread_t t) { pthread_kill(t, 9); }\n",
+    "#include <sched.h>\nvoid f(void) { sched_setaffinity(0, 0, 0); }\n",
+    "#include <stdlib.h>\nvoid f(void) { system(\"ls\"); }\n",
+    "void f(void) {\n#pragma GCC optimize (\"Ofast\")\n}\n",
+])
+def test_a_threaded_lab_still_starts_no_process(text: str) -> None:
+    assert problems(text, THREADED)
+
+
+def test_a_threaded_lab_may_import_thread_functions(box: sandbox.Sandbox, folder: Path) -> None:
+    threads = _compile(folder, "omp", "#include <omp.h>\n#include <stdio.h>\nint main(void) {"
+                       " int n = 0;\n#pragma omp parallel reduction(+:n)\n n += 1;\n"
+                       " printf(\"%d\\n\", n); return 0; }\n", "-fopenmp")
+    limits = Limits(wall_s=30, processes=4)
+    found, _ = static.check_binary(box, threads, limits)
+    assert any("GOMP_" in p for p in found.problems), found.problems
+    found, _ = static.check_binary(box, threads, limits, threads=True)
+    assert found.ok, found.problems
+    spawner = _compile(folder, "spawner", "#include <unistd.h>\nint main(void) "
+                       "{ return fork() < 0; }\n")
+    found, _ = static.check_binary(box, spawner, limits, threads=True)
+    assert any("fork" in p for p in found.problems)
