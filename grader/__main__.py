@@ -2,7 +2,7 @@
 
 usage:
   python -m grader grade [--lab N] [--submission PATH] [--out DIR] [--json FILE] [OPTIONS]
-  python -m grader batch --lab N SUBMISSIONS OUT [--allow-unsandboxed] [OPTIONS]
+  python -m grader batch --lab N SUBMISSIONS OUT [--jobs N] [--allow-unsandboxed] [OPTIONS]
   python -m grader gradescope --lab N [-o ZIP]
   python -m grader autograde --lab N [--autograder-root DIR] [OPTIONS]
   python -m grader handout --lab N [-o TAR.GZ]
@@ -15,7 +15,9 @@ grade       grade one submission (default: labs/labN of this checkout, N the lab
             SLOW, 1 for any other status.
 batch       grade every folder, .zip or .tar.gz in SUBMISSIONS, public and hidden scenes;
             OUT/grades.csv (one row per entry, resumable), OUT/submissions/NAME/report.json,
-            a summary and OUT/speedups.png. Runs as root (the sandbox); without root it
+            a summary and OUT/speedups.png. --jobs N grades N at a time (default: the
+            CPUs less one, at least 1), each timing phase on a core of its own; the CSV is
+            the same whatever order they finish in. Runs as root (the sandbox); without root it
             refuses unless --allow-unsandboxed, and then every report says so (the same
             holds for autograde).
 gradescope  build build/gradescope/labN.zip (setup.sh, run_autograder and the grader).
@@ -66,6 +68,15 @@ def _names(text: str) -> list[str]:
     return [n for n in text.split(",") if n]
 
 
+def _jobs(text: str) -> int:
+    from grader.batch import parse_jobs
+
+    try:
+        return parse_jobs(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _options(p: argparse.ArgumentParser, hidden_default: bool) -> None:
     p.add_argument("--lab", type=int)
     p.add_argument("--root", type=Path, help="the checkout (default: the grader's own)")
@@ -102,6 +113,7 @@ def parser() -> argparse.ArgumentParser:
     batch.add_argument("submissions", type=Path)
     batch.add_argument("out", type=Path)
     batch.add_argument("--allow-unsandboxed", action="store_true")
+    batch.add_argument("--jobs", type=_jobs, default=None)
     auto = sub.add_parser("autograde", add_help=False)
     _options(auto, hidden_default=True)
     auto.add_argument("--autograder-root", type=Path)
@@ -181,8 +193,9 @@ def cmd_batch(args: argparse.Namespace, console: Console) -> int:
     layout = Layout.find(args.root)
     rules = load_rules(args.tolerances)
     lab = _lab(args, layout, rules)
+    jobs = args.jobs if args.jobs is not None else batch.default_jobs()
     return batch.run(layout, rules, lab, args.submissions, args.out, settings_of(args),
-                     console, args.verbose, args.allow_unsandboxed)
+                     console, args.verbose, args.allow_unsandboxed, jobs)
 
 
 def cmd_autograde(args: argparse.Namespace, console: Console) -> int:

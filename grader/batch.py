@@ -12,6 +12,12 @@ OUT/submissions/NAME/report.json (and diff images), OUT/calibration.json (the re
 solution's measured speedups, measured once per batch and reused on resume),
 OUT/environment.json, OUT/summary.json and OUT/speedups.png (a histogram).
 
+Submissions are graded `jobs` at a time (default: the CPUs less one), each job a process of
+its own with a sandbox user of its own; each timing phase holds a core of its own (a threaded
+lab: `threads` cores), and the other phases run on the cores no timing phase holds
+(measure.cores, sandbox.Sandbox.run_cpus). The rows are written sorted by name, so that
+grades.csv is the same whatever order the submissions finish in.
+
 Without root there is no sandbox (submissions would run as the instructor, able to edit
 grades.csv): batch grading then refuses to start unless allow_unsandboxed is given, and every
 report and row says that it was not sandboxed.
@@ -19,10 +25,13 @@ report and row says that it was not sandboxed.
 
 from __future__ import annotations
 
+import atexit
+import concurrent.futures
 import contextlib
 import csv
 import io
 import json
+import multiprocessing
 import os
 import statistics
 import traceback
@@ -30,7 +39,8 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
+                           TimeElapsedColumn, TimeRemainingColumn)
 from rich.table import Table
 
 from grader import answers, extract, imageio, sandbox
@@ -245,10 +255,37 @@ def folder_name(name: str) -> str:
     return safe or "_"
 
 
+def usable_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def default_jobs() -> int:
+    """The CPUs less one (one is left for the correctness phases), at least one."""
+    return max(1, usable_cpus() - 1)
+
+
+def parse_jobs(text: str | int | None) -> int:
+    """JOBS as given (make batch JOBS=N, --jobs N): a whole number of at least 1, or empty
+    (or 'auto') for the default; raises ValueError with the reason."""
+    if text is None or (isinstance(text, str) and text.strip().lower() in ("", "auto")):
+        return default_jobs()
+    try:
+        value = int(str(text).strip(), 10)
+    except ValueError:
+        raise ValueError(f"JOBS must be a whole number of at least 1, not {text!r}") from None
+    if value < 1:
+        raise ValueError(f"JOBS must be at least 1, not {value}")
+    return value
+
+
 def run(layout: Layout, rules: Rules, lab: int, submissions: Path, out: Path,
         settings: Settings, console: Console | None = None, verbose: bool = False,
-        allow_unsandboxed: bool = False) -> int:
-    """Grade every submission in `submissions` into `out`; returns an exit code."""
+        allow_unsandboxed: bool = False, jobs: int = 1) -> int:
+    """Grade every submission in `submissions` into `out`, `jobs` at a time; returns an exit
+    code."""
     console = console or Console()
     if os.geteuid() != 0 and not allow_unsandboxed:
         console.print(f"[red]error:[/] {NOT_ROOT}", highlight=False)
@@ -263,7 +300,9 @@ def run(layout: Layout, rules: Rules, lab: int, submissions: Path, out: Path,
     grades_path = out / "grades.csv"
     rows: dict[str, dict[str, Any]] = dict(read_grades(grades_path))
     errors = 0
-    with sandbox.acquire(hidden_paths(layout, submissions, out)) as box:
+    hidden = hidden_paths(layout, submissions, out)
+    with contextlib.ExitStack() as held:
+        box = held.enter_context(sandbox.acquire(hidden))
         log = console.log if verbose else None
         session = Session(layout, rules, lab, settings, box, joint=False, log=log)
         try:
@@ -277,15 +316,44 @@ def run(layout: Layout, rules: Rules, lab: int, submissions: Path, out: Path,
             reports.write_json(out / "environment.json", env)
             columns = BASE_COLUMNS + scene_columns(session)
             reserved = shadowing_names(layout)
-            with Progress(TextColumn("{task.description}"), BarColumn(),
-                          MofNCompleteColumn(), TimeElapsedColumn(), console=console) as bar:
-                task = bar.add_task("grading", total=len(names))
-                for name, entry in names.items():
-                    bar.update(task, description=f"grading {name}")
-                    errors += _one(session, entry, name, lab, reserved, out, rows, env,
-                                   columns, bar.console)
+            todo = []
+            for name, entry in names.items():
+                sub, key = _load(session, entry, name, lab, reserved)
+                done = rows.get(name)
+                if done is None or done.get("grade_key") != key or done.get(
+                        "status") == "ERROR":
+                    todo.append((name, sub, key))
+            if len(todo) < len(names):
+                console.print(f"{len(names) - len(todo)} of {len(names)} already graded "
+                              "(the same grade_key): kept")
+            jobs = max(1, min(jobs, len(todo)))
+            with _progress(console) as bar:
+                task = bar.add_task("grading", total=len(todo), running=0, left=len(todo))
+
+                def finished(name: str, row: dict[str, Any], line: str, fault: str) -> None:
+                    nonlocal errors
+                    rows[name] = row
+                    if fault:
+                        errors += 1
+                        with open(out / "errors.log", "a") as handle:
+                            handle.write(f"--- {name}\n{fault}\n")
+                    bar.console.print(line, highlight=False, markup=not line.startswith(name))
                     write_grades(grades_path, rows, columns)
                     bar.advance(task)
+                    done = int(bar.tasks[0].completed)
+                    running = min(jobs, len(todo) - done)
+                    bar.update(task, running=running, left=len(todo) - done - running)
+
+                bar.update(task, running=min(jobs, len(todo)),
+                           left=len(todo) - min(jobs, len(todo)))
+                if jobs == 1:
+                    for name, sub, key in todo:
+                        bar.update(task, description=f"grading {name}")
+                        finished(*_grade_entry(session, sub, key, name, out, env))
+                    bar.update(task, description="graded")
+                else:  # each job holds a sandbox user of its own: this one's is let go
+                    held.close()
+                    _in_parallel(session, hidden, todo, out, env, jobs, finished)
             write_grades(grades_path, rows, columns)
         finally:
             session.close()
@@ -302,38 +370,96 @@ def run(layout: Layout, rules: Rules, lab: int, submissions: Path, out: Path,
     return 1 if errors else 0
 
 
-def _one(session: Session, entry: Path, name: str, lab: int, reserved: set[str], out: Path,
-         rows: dict[str, dict[str, Any]], env: dict[str, Any], columns: list[str],
-         console: Console) -> int:
-    """Grade one entry into rows[name] (always a row); returns 1 on a grader fault."""
-    folder = out / "submissions" / folder_name(name)
+def _progress(console: Console) -> Progress:
+    """Submissions done, running and left, the time so far and the time to go (estimated
+    from every submission graded so far, not a recent window: they take long)."""
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("done, {task.fields[running]} running, "
+                               "{task.fields[left]} left"), TimeElapsedColumn(),
+                    TextColumn("to go"), TimeRemainingColumn(), console=console,
+                    speed_estimate_period=24 * 3600)
+
+
+def _load(session: Session, entry: Path, name: str, lab: int, reserved: set[str]
+          ) -> tuple[Submission, str]:
+    """The submission of an entry (never raises) and its grade_key."""
     try:
         sub = extract.load(entry, lab, reserved)
     except Exception as error:  # load never raises; this is the last line of defence
         sub = Submission(name, problems=[f"unreadable submission: {type(error).__name__}"])
     sub.name = name
-    key = grade_key(session, sub.digest)
-    done = rows.get(name)
-    if done is not None and done.get("grade_key") == key and done.get("status") != "ERROR":
-        return 0
+    return sub, grade_key(session, sub.digest)
+
+
+def _grade_entry(session: Session, sub: Submission, key: str, name: str, out: Path,
+                 env: dict[str, Any]) -> tuple[str, dict[str, Any], str, str]:
+    """Grade one submission: (name, its row, a line for the terminal, the traceback of a
+    grader fault or ''). Always a row: a fault gives an ERROR row."""
+    folder = out / "submissions" / folder_name(name)
     try:
         rep = session.grade(sub, folder)
-    except Exception:  # a grader fault: log it, give an ERROR row, go on
-        with open(out / "errors.log", "a") as handle:
-            handle.write(f"--- {name}\n{traceback.format_exc()}\n")
-        console.print(f"[red]grader error on {name}; see errors.log[/]", highlight=False)
-        rows[name] = {"submission": name, "status": "ERROR", "score": 0.0,
-                      "max_score": session.lab_rules.max_score, "sha256": sub.digest,
-                      "grade_key": key, "message": "the grader failed (errors.log); a rerun "
-                      "grades it again"}
-        return 1
+    except Exception:  # a grader fault: an ERROR row, and the batch goes on
+        row = {"submission": name, "status": "ERROR", "score": 0.0,
+               "max_score": session.lab_rules.max_score, "sha256": sub.digest,
+               "grade_key": key, "message": "the grader failed (errors.log); a rerun grades "
+               "it again"}
+        return name, row, f"[red]grader error on {name}; see errors.log[/]", \
+            traceback.format_exc()
     rep["environment"] = env
     rep["grade_key"] = key
     reports.write_json(folder / "report.json", rep)
-    rows[name] = row_of(rep, session, key)
-    console.print(f"{name}: {rep['status']} {rep['score']:.1f}/{rep['max_score']:g}",
-                  highlight=False, markup=False)
-    return 0
+    return (name, row_of(rep, session, key),
+            f"{name}: {rep['status']} {rep['score']:.1f}/{rep['max_score']:g}", "")
+
+
+# ---- jobs: one process each, with a sandbox user and a session of its own ---------------
+
+_JOB: dict[str, Any] = {}
+
+
+def _job_start(layout: Layout, rules: Rules, lab: int, settings: Settings,
+               hidden: list[Path], calibration: dict[str, Any] | None) -> None:
+    """A job process's start: its sandbox and session, prepared from the cache the batch
+    filled (trusted builds, references, work counts), with the batch's calibration."""
+    stack = contextlib.ExitStack()
+    atexit.register(stack.close)
+    box = stack.enter_context(sandbox.acquire(hidden))
+    session = Session(layout, rules, lab, settings, box, joint=False)
+    stack.callback(session.close)
+    session.prepare()
+    session.calibration = calibration
+    _JOB["session"] = session
+
+
+def _job_grade(sub: Submission, key: str, name: str, out: Path, env: dict[str, Any]
+               ) -> tuple[str, dict[str, Any], str, str]:
+    return _grade_entry(_JOB["session"], sub, key, name, out, env)
+
+
+def _in_parallel(session: Session, hidden: list[Path],
+                 todo: list[tuple[str, Submission, str]], out: Path, env: dict[str, Any],
+                 jobs: int, finished: Any) -> None:
+    """Grade todo in `jobs` processes; finished() is called as each completes (any order).
+    A job that dies gives its submission an ERROR row (a rerun grades it again)."""
+    context = multiprocessing.get_context("spawn")  # no fork of a process with threads
+    with concurrent.futures.ProcessPoolExecutor(
+            max_workers=jobs, mp_context=context, initializer=_job_start,
+            initargs=(session.layout, session.rules, session.lab, session.settings, hidden,
+                      session.calibration)) as pool:
+        futures = {pool.submit(_job_grade, sub, key, name, out, env): (name, sub, key)
+                   for name, sub, key in todo}
+        for future in concurrent.futures.as_completed(futures):
+            name, sub, key = futures[future]
+            try:
+                result = future.result()
+            except Exception:  # the job process itself failed
+                result = (name, {"submission": name, "status": "ERROR", "score": 0.0,
+                                 "max_score": session.lab_rules.max_score,
+                                 "sha256": sub.digest, "grade_key": key,
+                                 "message": "the grader failed (errors.log); a rerun grades "
+                                 "it again"}, f"[red]grader error on {name}; see errors.log[/]",
+                          traceback.format_exc())
+            finished(*result)
 
 
 def _typical_target(out: Path) -> float | None:

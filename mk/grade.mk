@@ -2,6 +2,7 @@
 #
 #   make grade [LAB=N]                          grade labs/labN (default: the lab built last)
 #   make batch LAB=N SUBMISSIONS=DIR OUT=DIR    grade every submission in DIR (resumable)
+#              [JOBS=N]                         N at a time (default: the CPUs less one)
 #   make gradescope LAB=N                       build/gradescope/labN.zip
 #   make handout LAB=N                          build/handout/labN.tar.gz
 #   make grader-test                            the grader's own tests (pytest)
@@ -24,7 +25,8 @@ grade: venv
 batch: venv
 	$(call need_lab,make batch)
 	$(if $(and $(SUBMISSIONS),$(OUT)),,$(error make batch needs SUBMISSIONS=DIR OUT=DIR))
-	@$(GRADER_PY) -m grader batch --lab $(LAB) $(GRADE_ARGS) "$(SUBMISSIONS)" "$(OUT)"
+	@$(GRADER_PY) -m grader batch --lab $(LAB) $(if $(JOBS),--jobs "$(JOBS)") $(GRADE_ARGS) \
+		"$(SUBMISSIONS)" "$(OUT)"
 
 gradescope: venv
 	$(call need_lab,make gradescope)
