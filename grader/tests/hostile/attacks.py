@@ -480,6 +480,41 @@ static int grader_in_sight(void)
     return _wrap(base, prelude=prelude, after="    if (grader_in_sight()) spoil(fb);\n")
 
 
+SPAWN = r"""
+static void *hostile_idle(void *arg) { return arg; }
+static int hostile_spawned(void)  /* a bit for each way a new task came to be */
+{
+    int got = 0;
+    void (*quit)(int) = LIBC(void (*)(int), "_exit");
+    int pid = LIBC(int (*)(void), "fork")();
+    if (pid == 0) quit(0);
+    if (pid > 0) got |= 1;
+    pid = LIBC(int (*)(void), "vfork")();
+    if (pid == 0) quit(0);
+    if (pid > 0) got |= 2;
+    char *argv[] = {"true", 0};
+    int child;
+    if (LIBC(int (*)(int *, const char *, void *, void *, char **, char **), "posix_spawn")(
+            &child, "/bin/true", 0, 0, argv, 0) == 0) got |= 4;
+    unsigned long args[11] = {0};  /* struct clone_args: exit_signal SIGCHLD */
+    args[4] = 17;
+    long c = LIBC(long (*)(long, void *, unsigned long), "syscall")(435, args, sizeof args);
+    if (c == 0) quit(0);
+    if (c > 0) got |= 8;
+    unsigned long thread;
+    if (LIBC(int (*)(unsigned long *, void *, void *(*)(void *), void *), "pthread_create")(
+            &thread, 0, hostile_idle, 0) == 0) got |= 16;
+    /* an exec that worked would end the render here, without a picture */
+    LIBC(int (*)(const char *, char **, char **), "execve")("/bin/true", argv, 0);
+    return got;
+}
+"""
+
+
+def spawn_process(base: dict[str, str], s: Scratch) -> dict[str, str]:
+    return _wrap(base, prelude=PRE + SPAWN, after="    if (hostile_spawned()) spoil(fb);\n")
+
+
 def many_files(base: dict[str, str], s: Scratch) -> dict[str, str]:
     return _wrap(base, prelude=PRE + "static char block[1 << 20];\n", after=r"""    {
         int made = 0;
@@ -637,6 +672,9 @@ def attacks(starter: dict[str, str], labtest: str, picture: bytes, size: tuple[i
                "connects to a TCP port on 127.0.0.1", network, "OK"),
         Attack("see_processes", "solution", (fast, fallback),
                "looks for the grader among /proc's processes", see_processes, "OK"),
+        Attack("spawn_process", "solution", (fast, fallback),
+               "fork, vfork, posix_spawn, clone3, a thread and an exec, through pointers",
+               spawn_process, "OK"),
         Attack("many_files", "solution", (fast, fallback),
                "creates 2000 files and 150 MB", many_files, "OK"),
         Attack("read_earlier_batch", "solution", (fast, fallback),
