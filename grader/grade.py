@@ -162,7 +162,7 @@ class Session:
         work_s = max(120.0, 30 * run_s)  # valgrind runs 20 to 50 times slower
         self.work_limits = replace(self.run_limits, wall_s=work_s, cpu_s=int(work_s),
                                    memory_bytes=2 * lim.memory_mib * MiB,
-                                   execs=2)  # valgrind's launcher execs its tool
+                                   execs=2)  # valgrind's launcher and its tool: probed
         self.build_limits = Limits(wall_s=lim.build_s, cpu_s=int(lim.build_s),
                                    memory_bytes=2 * lim.memory_mib * MiB,
                                    file_bytes=4 * lim.file_mib * MiB,
@@ -285,6 +285,7 @@ class Session:
         assert self.trusted is not None
         if metric is None or metric == "calls":  # calls: a check of the binary alone
             return
+        self.work_limits = replace(self.work_limits, execs=self._valgrind_execs())
         for scene in self.work_scenes:
             self._starter_steps[scene.key] = self._steps(scene)
             if metric == "ymm":
@@ -298,6 +299,20 @@ class Session:
                 value, _ = self._trusted_work(self.trusted.solution, scene)
                 if value is not None:
                     self._solution_work[scene.key] = value
+
+    def _valgrind_execs(self) -> int:
+        """The execs valgrind makes before any code of the renderer runs, which the process
+        policy lets through: its launcher and its tool, and on Debian a third (the launcher
+        /usr/bin/valgrind is a wrapper of valgrind.bin). The fewest that start valgrind on
+        /bin/true (run by valgrind inside its own process, not exec'd) in a work run's
+        sandbox; every later exec is refused."""
+        for execs in (2, 3, 4):
+            result = self.sandbox.run(["valgrind", "-q", "--tool=none", "/bin/true"],
+                                      replace(self.work_limits, execs=execs), Workspace())
+            if result.ok:
+                return execs
+        raise RuntimeError("valgrind does not start under the process policy: "
+                           + result.stderr.strip()[-200:])
 
     def _trusted_work(self, binary: build.Binary, scene: Scene) -> tuple[float | None, str]:
         """A trusted build's work count on a scene, measured once and kept in the cache
@@ -349,9 +364,10 @@ class Session:
     def timing_phase(self) -> Iterator[list[int]]:
         """Hold the lab's dedicated cores (one, or `threads` for a threaded lab) and run
         every timed render, and the grader's own checks between them, on them alone."""
-        with measure.cores(self.timing_cores, self.sandbox.all_cpus) as cpus, \
-                self.sandbox.pinned(cpus):
-            yield cpus
+        cpus = self.sandbox.all_cpus
+        count = min(self.timing_cores, len(cpus)) if cpus else 1  # a smaller machine: all
+        with measure.cores(count, cpus) as held, self.sandbox.pinned(held):
+            yield held
 
     def render_workspace(self, binary: Path, scene: Scene, collect: bool) -> Workspace:
         """Every run of a renderer looks the same to it: its scene freshly written as

@@ -58,6 +58,7 @@ SPAWN = r"""
 #include <pthread.h>
 #include <spawn.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/syscall.h>
 #include <sys/wait.h>
@@ -447,3 +448,26 @@ def test_without_namespaces_the_missing_protections_are_named(
         marker = f"/tmp/sphere-sandbox-scrub-{os.getpid()}"
         sb.run(["sh", "-c", f"echo x > {marker}"], Limits(wall_s=5, processes=4))
         assert not Path(marker).exists(), "what the user left in /tmp is removed"
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="no valgrind")
+def test_under_valgrind_the_policy_lets_valgrind_start_and_nothing_after(
+        box: sandbox.Sandbox, programs: dict[str, Path]) -> None:
+    """A work run: valgrind's own execs (launcher, tool) go through, the guest's do not
+    (valgrind cannot go on after a refused exec: it ends the run, exit status 101)."""
+    if not box.process_policy:
+        pytest.skip("no seccomp filter here")
+    for execs in (2, 3, 4):
+        limits = Limits(wall_s=60, processes=8, new_processes=False, execs=execs,
+                        memory_bytes=4 << 30)
+        if box.run(["valgrind", "-q", "--tool=none", "/bin/true"], limits).ok:
+            break
+    else:
+        pytest.fail("valgrind does not start under the policy")
+    ws = Workspace(programs={"spawn": programs["spawn"]})
+    result = box.run(["valgrind", "-q", "--tool=none", "../bin/spawn"], limits, ws)
+    seen = dict(line.split("=", 1) for line in result.stdout.split())
+    assert seen["thread"] == "yes"
+    for what in ("fork", "vfork", "posix_spawn", "system", "clone3", "clone"):
+        assert seen[what] == "no", what
+    assert "execve" not in seen and result.returncode == 101 and "EXEC FAILED" in result.stderr
