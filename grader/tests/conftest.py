@@ -80,7 +80,9 @@ def graded(fake_lab: fakes.FakeLab, submissions: tuple[Path, dict[str, Path], Pa
     layout = Layout(fake_lab.root)
     console = Console(width=130, record=True)
     started = time.monotonic()
-    code = batch.run(layout, load_rules(), fake_lab.lab, dest, out, quick_settings(), console)
+    # two jobs: the batch's parallel path (the resume test runs the sequential one)
+    code = batch.run(layout, load_rules(), fake_lab.lab, dest, out, quick_settings(), console,
+                     jobs=2)
     elapsed = time.monotonic() - started
     with open(out / "grades.csv", newline="") as handle:
         rows = {row["submission"]: row for row in csv.DictReader(handle)}
