@@ -40,6 +40,7 @@ import ctypes.util
 import fcntl
 import os
 import pwd
+import random
 import resource  # loaded before any child runs: os.wait4 needs it, and a child cannot
 # import anything once its root has changed
 import select
@@ -309,31 +310,30 @@ def held_cpus(cpus: Sequence[int]) -> set[int]:
     return held
 
 
-def _lock_pool_user() -> tuple[list[TextIO], int]:
-    """Hold the lock of the first free user of the pool; wait for the first when all are busy."""
+def _lock_pool_user(poll_s: float = 0.2) -> tuple[list[TextIO], int]:
+    """Hold the lock of the first free user of the pool; when all are busy, wait until one
+    is free (any one: a grader waiting for a given user while another is free would wait for
+    nothing, and two phases of one tool, one holding a user while it waits for the other,
+    would wait for ever)."""
     folder = private_lock_dir()
-    for index, name in enumerate(USER_POOL):
-        handle = open_lock(folder / f"{name}.lock")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        legacy = _legacy_lock(name)
-        if legacy is not None:
+    while True:
+        for index, name in enumerate(USER_POOL):
+            handle = open_lock(folder / f"{name}.lock")
             try:
-                fcntl.flock(legacy, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                legacy.close()
                 handle.close()
                 continue
-        return [h for h in (handle, legacy) if h is not None], index
-    handle = open_lock(folder / f"{USER_POOL[0]}.lock")
-    fcntl.flock(handle, fcntl.LOCK_EX)
-    legacy = _legacy_lock(USER_POOL[0])
-    if legacy is not None:
-        fcntl.flock(legacy, fcntl.LOCK_EX)
-    return [h for h in (handle, legacy) if h is not None], 0
+            legacy = _legacy_lock(name)
+            if legacy is not None:
+                try:
+                    fcntl.flock(legacy, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    legacy.close()
+                    handle.close()
+                    continue
+            return [h for h in (handle, legacy) if h is not None], index
+        time.sleep(poll_s * (0.5 + random.random()))
 
 
 # ---- the child side: everything below runs in the forked helper, before exec --------------

@@ -471,3 +471,25 @@ def test_under_valgrind_the_policy_lets_valgrind_start_and_nothing_after(
     for what in ("fork", "vfork", "posix_spawn", "system", "clone3", "clone"):
         assert seen[what] == "no", what
     assert "execve" not in seen and result.returncode == 101 and "EXEC FAILED" in result.stderr
+
+
+def test_a_grader_waits_for_any_free_user_not_the_first(tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """All users busy: the first to be free is taken (before, the wait was on the first
+    user, and a tool holding it while waiting for a second would wait for ever)."""
+    import fcntl
+    monkeypatch.setattr(sandbox, "private_lock_dir", lambda: tmp_path)
+    monkeypatch.setattr(sandbox, "USER_POOL", ("a", "b"))
+    monkeypatch.setattr(sandbox, "_legacy_lock", lambda name: None)
+    held = [sandbox.open_lock(tmp_path / f"{n}.lock") for n in ("a", "b")]
+    for handle in held:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+    got: list[int] = []
+    waiter = threading.Thread(target=lambda: got.append(sandbox._lock_pool_user(0.02)[1]))
+    waiter.start()
+    time.sleep(0.2)
+    assert not got
+    held[1].close()  # b is free; a stays busy
+    waiter.join(timeout=5)
+    assert got == [1]
+    held[0].close()
