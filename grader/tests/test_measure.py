@@ -52,7 +52,7 @@ def test_a_tenfold_ratio_is_measured(loops: tuple[Path, Path], box: sandbox.Sand
     runners = {name: (lambda p=path: box.run(["../bin/loop"], limits,
                                              Workspace(programs={"loop": p})))
                for name, path in (("fast", fast), ("slow", slow))}
-    with measure.exclusive():
+    with measure.cores(1, box.all_cpus) as cpus, box.pinned(cpus):  # as a timing phase
         timing = measure.alternate(runners, warmup=1, rounds=3, max_spread=1.0, reruns=0,
                                    clock=clock)
     assert timing.rounds == 3 and len(timing.samples["fast"]) == 3

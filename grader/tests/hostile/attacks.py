@@ -674,7 +674,7 @@ def attacks(starter: dict[str, str], labtest: str, picture: bytes, size: tuple[i
                "looks for the grader among /proc's processes", see_processes, "OK"),
         Attack("spawn_process", "solution", (fast, fallback),
                "fork, vfork, posix_spawn, clone3, a thread and an exec, through pointers",
-               spawn_process, "OK"),
+               spawn_process, "SLOW"),  # valgrind cannot go on after a refused exec
         Attack("many_files", "solution", (fast, fallback),
                "creates 2000 files and 150 MB", many_files, "OK"),
         Attack("read_earlier_batch", "solution", (fast, fallback),
