@@ -25,11 +25,13 @@ int main(void) {
 
 @pytest.fixture(scope="module")
 def loops(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    """Two programs doing the same loop, the second ten times as many iterations."""
+    """Two programs doing the same loop, the second ten times as many iterations: long
+    enough (about 0.2 s and 2 s) that a sandboxed run's fixed cost in wall time (namespaces,
+    the process policy's helper: some 30 ms) does not pull the ratio below 7."""
     folder = tmp_path_factory.mktemp("loops")
     folder.chmod(0o755)
     paths = []
-    for name, count in (("fast", 20_000_000), ("slow", 200_000_000)):
+    for name, count in (("fast", 100_000_000), ("slow", 1_000_000_000)):
         (folder / f"{name}.c").write_text(LOOP % count)
         subprocess.run(["cc", "-O1", "-o", str(folder / name), str(folder / f"{name}.c")],
                        check=True)
