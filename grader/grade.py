@@ -203,6 +203,10 @@ class Session:
         folder = f"labs/{self.target}"
         starter = build.trusted(self.layout, self.cache, folder, self.target, starter_dir)
         solution_dir = self.layout.solution_dir(self.lab)
+        # a macro the lab's own starter or solution defines is the lab's interface, which
+        # the lab's tests use: a submission may define it too
+        self.trusted_names -= static.defined_macros(self._starter_sources | (
+            build.read_sources(solution_dir) if solution_dir is not None else {}))
         solution = None
         if solution_dir is not None:
             self.log(f"building the reference solution from {solution_dir}")

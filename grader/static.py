@@ -214,6 +214,18 @@ def trusted_identifiers(folders: list[Path]) -> set[str]:
     return names
 
 
+def defined_macros(sources: dict[str, bytes]) -> set[str]:
+    """The macros that C sources #define (a lab's own interface: lab 7's TILE, which its
+    tests use, is the lab's to define, not a name of common/ or the tests)."""
+    names: set[str] = set()
+    for data in sources.values():
+        code = strip_comments(splice(data.decode("utf-8", "replace"))[0])
+        for match in DIRECTIVE.finditer(code):
+            if match.group(2) == "define" and (defined := DEFINED_NAME.match(match.group(3))):
+                names.add(defined.group(1))
+    return names
+
+
 def _banned_in(code: str, rules: LabRules, expanded: bool) -> list[tuple[int, str, str]]:
     """(offset, word, why) of what the lab's code may not contain, in comment-free code.
 

@@ -16,6 +16,12 @@ from grader.sandbox import Limits
 RULES = load_rules()
 LAB3, LAB6 = RULES.lab(3), RULES.lab(6)
 SOLUTION1 = PACKAGE.parent / "solutions" / "lab1"
+SOLUTIONS = sorted((int(p.name[3:]) for p in (PACKAGE.parent / "solutions").glob("lab[0-9]*")
+                    if p.name[3:].isdigit()))
+
+
+def lab_sources(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.suffix in (".c", ".h")}
 
 
 def problems(text: str, rules=LAB3) -> list[str]:  # type: ignore[no-untyped-def]
@@ -23,12 +29,16 @@ def problems(text: str, rules=LAB3) -> list[str]:  # type: ignore[no-untyped-def
 
 
 def test_the_reference_solutions_pass() -> None:
-    for n in range(1, 7):
-        folder = PACKAGE.parent / "solutions" / f"lab{n}"
-        if not folder.is_dir():
-            continue
-        sources = {p.name: p.read_bytes() for p in folder.iterdir() if p.suffix in (".c", ".h")}
+    assert SOLUTIONS[:6] == [1, 2, 3, 4, 5, 6]
+    for n in SOLUTIONS:
+        sources = lab_sources(PACKAGE.parent / "solutions" / f"lab{n}")
         assert static.check_sources(sources, RULES.lab(n)).ok, n
+
+
+def test_defined_macros_are_the_defines_of_the_sources() -> None:
+    sources = {"a.h": b"#define TILE 16\n# define  B(x) x\n/* #define C */\n#undef D\n",
+               "b.c": b"%:define E\nint TILE_SIZE;\n"}
+    assert static.defined_macros(sources) == {"TILE", "B", "E"}
 
 
 @pytest.mark.parametrize("text", [
@@ -72,14 +82,19 @@ def test_allowed_constructs(text: str) -> None:
 
 def test_the_reference_solutions_pass_what_the_compiler_sees(tmp_path: Path) -> None:
     """Each solution's files, preprocessed as `make preprocess-labN` does, pass."""
-    names = static.trusted_identifiers([PACKAGE.parent / "common", PACKAGE.parent / "tests"])
+    from bench.common import stage_cflags
+    trusted = static.trusted_identifiers([PACKAGE.parent / "common", PACKAGE.parent / "tests"])
     dirs = static.system_include_dirs()
-    for n in range(1, 7):
+    for n in SOLUTIONS:
         folder = PACKAGE.parent / "solutions" / f"lab{n}"
-        sources = {p.name: p.read_bytes() for p in folder.iterdir()
-                   if p.suffix in (".c", ".h")}
-        assert static.check_sources(sources, RULES.lab(n), names).ok, n
-        flags = ["-mavx2", "-mfma"] if n == 6 else []
+        sources = lab_sources(folder)
+        # as the grader does: the macros the lab's starter and solution define are the lab's
+        starter = PACKAGE.parent / "labs" / f"lab{n}"
+        names = trusted - static.defined_macros(
+            sources | (lab_sources(starter) if starter.is_dir() else {}))
+        found = static.check_sources(sources, RULES.lab(n), names)
+        assert found.ok, (n, found.problems[:3])
+        flags = stage_cflags(n)
         rel = f"solutions/lab{n}"
         text = subprocess.run(["cc", "-E", "-dD", "-std=c11", "-D_POSIX_C_SOURCE=200809L",
                                "-I/usr/include/cjson", *flags, f"-I{rel}", "-Icommon",
