@@ -791,7 +791,7 @@ class Session:
         solution = None
         if self.joint and self.trusted.solution is not None:
             solution = self.trusted.solution.render
-        speedups, targets = [], []
+        speedups, targets, ceilings = [], [], []
         held: list[int] = []
         floor, fraction = self.rules.speed_floor, self.rules.reference_fraction
         by_label = {row["scene"] + " " + row["size"]: row for row in report["scenes"]}
@@ -821,7 +821,8 @@ class Session:
                     row["measure"] = timing.as_dict()
                     row["timed_size"] = variant.size
                     row.update(speedup=speedup, reference_speedup=reference, target=target,
-                               counted_speedup=score.cap(speedup, target),
+                               counted_speedup=score.cap(
+                                   speedup, score.ceiling(target, reference)),
                                unstable=timing.unstable,
                                speed_points=0.0 if gated else self.lab_rules.points["speed"]
                                * score.linear(speedup, floor, target))
@@ -832,6 +833,7 @@ class Session:
                             f"{timing.reruns} reruns); the minimum was used")
                     speedups.append(speedup)
                     targets.append(target)
+                    ceilings.append(score.ceiling(target, reference))
         except measure.RunFailed as error:
             report["messages"].append(f"a timed run failed: {error}")
             return "TIMEOUT" if error.result.timed_out else "CRASH"
@@ -842,12 +844,12 @@ class Session:
             report["speed"] = {"fraction": 1.0 if self.lab_rules.points["speed"] == 0
                                else 0.0}
             return None
-        g, t, frac = score.speed_fraction(speedups, targets, floor)
+        g, t, frac = score.speed_fraction(speedups, targets, floor, ceilings)
         report["speed"] = {"geomean_speedup": score.geomean(speedups),
                            "geomean_counted": g, "geomean_target": t, "floor": floor,
                            "fraction": frac, "clock": self.timing_rules.clock,
                            "cores": held,
-                           "capped_at_target": True, "target_from": (
+                           "capped_at": "reference speedup, at least the target", "target_from": (
                                "reference solution (same run)" if solution is not None else
                                "reference solution (calibration)" if self.calibration and
                                self.calibration.get("measured") else "table")}

@@ -4,8 +4,9 @@ points = correctness + speed + work, each out of the lab's maximum:
 - correctness = C * the mean of the fractions passed of each part: the pictures (one check
   per scene) and, where the checkout has them, the common unit tests (one check per test);
 - speed = S * linear(G, floor, T) where G is the geometric mean over the timing scenes of the
-  speedups over the starter, each capped at its scene's target, and T the geometric mean of
-  the per-scene targets;
+  speedups over the starter, each capped at its scene's ceiling (the reference's speedup
+  there where it was measured, else the target), and T the geometric mean of the per-scene
+  targets;
   target = floor + f * (reference - floor) with f = 0.8 when the lab's reference solution was
   measured, else the tolerance file's speed_target;
 - work = W * clamp((1 - R) / (1 - R_t), 0, 1), R the geometric mean over scenes of
@@ -67,17 +68,26 @@ def work_fraction(ratio: float, target_ratio: float, slack: float) -> float:
     return clamp01((1.0 - ratio) / (1.0 - target_ratio))
 
 
-def cap(speedup: float, target: float) -> float:
-    """A scene's speedup as it counts: at most its target, so that no scene (one a trick
-    made absurdly fast, say) makes up for another."""
-    return min(speedup, target)
+def ceiling(target: float, reference: float | None) -> float:
+    """The most a scene's speedup counts for: the reference solution's speedup there when
+    it was measured (never below the target), else the target. So no scene (one a trick
+    made absurdly fast, say) makes up for another by more than the reference earns, while
+    the timing noise of a copy of the reference, above its target on one scene and below
+    on another, evens out as it does for the reference itself."""
+    return target if reference is None else max(target, reference)
 
 
-def speed_fraction(speedups: list[float], targets: list[float], floor: float
-                   ) -> tuple[float, float, float]:
+def cap(speedup: float, ceiling_: float) -> float:
+    """A scene's speedup as it counts: at most its ceiling()."""
+    return min(speedup, ceiling_)
+
+
+def speed_fraction(speedups: list[float], targets: list[float], floor: float,
+                   ceilings: list[float] | None = None) -> tuple[float, float, float]:
     """(G, T, linear(G, floor, T)): G the geometric mean of the speedups, each capped at its
-    scene's target, T the geometric mean of the targets."""
-    g = geomean([cap(s, t) for s, t in zip(speedups, targets, strict=True)])
+    scene's ceiling (default: its target), T the geometric mean of the targets."""
+    tops = targets if ceilings is None else ceilings
+    g = geomean([cap(s, c) for s, c in zip(speedups, tops, strict=True)])
     t = geomean(targets)
     return g, t, linear(g, floor, t)
 

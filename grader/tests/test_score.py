@@ -127,6 +127,29 @@ def test_a_speedup_below_its_target_is_not_capped() -> None:
     assert score.cap(1.2, 2.6) == 1.2 and score.cap(3.0, 2.6) == 2.6
 
 
+def test_a_scene_counts_up_to_the_reference_speedup_never_below_the_target() -> None:
+    assert score.ceiling(1.3, 1.4) == 1.4 and score.ceiling(1.3, None) == 1.3
+    assert score.ceiling(1.3, 1.1) == 1.3  # a reference slower than usual: the target
+
+
+def test_a_copy_of_the_reference_with_noise_earns_full_speed() -> None:
+    """Reference 1.40x on both scenes, targets 1.32x; the copy measures 1.45x and 1.30x
+    (geometric mean 1.373x, above the target): full marks, as the reference would get."""
+    targets = [score.speed_target(1.4, 1.0, 0.8)] * 2
+    ceilings = [score.ceiling(t, 1.4) for t in targets]
+    g, t, frac = score.speed_fraction([1.45, 1.30], targets, 1.0, ceilings)
+    assert frac == 1.0 and g > t
+    _, _, capped_at_target = score.speed_fraction([1.45, 1.30], targets, 1.0)
+    assert capped_at_target < 1.0  # what a cap at the target did to the same copy
+
+
+def test_one_absurd_scene_makes_up_for_another_no_more_than_the_reference() -> None:
+    targets = [score.speed_target(1.4, 1.0, 0.8)] * 2
+    ceilings = [score.ceiling(t, 1.4) for t in targets]
+    _, _, frac = score.speed_fraction([50.0, 1.0], targets, 1.0, ceilings)
+    assert frac < 0.6  # the trick's 50x counts as 1.4x: sqrt(1.4) = 1.18x of a 1.32x target
+
+
 MILESTONES = [("lab6_layout", "layout", 10.0), ("lab6_search", "search", 10.0),
               ("lab6_lanes", "lanes", 10.0)]
 LAB6 = {"correctness": 30.0, "speed": 30.0, "work": 10.0, "milestones": 30.0}
