@@ -6,24 +6,27 @@
 
 #include "cli.h"
 
-enum { MAX_SIDE = 16384 };
+enum { MAX_SIDE = 16384, MAX_THREADS = 1024 };
 
 void cli_usage(const char *prog)
 {
     printf("usage: %s SCENE.json [-W WIDTH] [-H HEIGHT] [-o OUT.ppm|OUT.pfm]\n"
-           "          [--aov shaded|depth|normal|id|steps]\n"
+           "          [--aov shaded|depth|normal|id|steps] [--threads N]\n"
            "Renders SCENE.json (default 1920x1080) and prints one JSON line with the\n"
-           "render's seconds and cycles (scene loading excluded).\n", prog);
+           "render's seconds and cycles (scene loading excluded).\n"
+           "--threads: threads of a threaded stage (stage 8; default: every CPU the\n"
+           "process may use); the other stages render on one and report 1.\n", prog);
 }
 
-static int parse_side(const char *name, const char *s, int *out, char *err, size_t errlen)
+static int parse_count(const char *name, const char *s, int max, int *out, char *err,
+                       size_t errlen)
 {
     char *end;
     errno = 0;
     long v = s ? strtol(s, &end, 10) : 0;
-    if (!s || errno || end == s || *end || v < 1 || v > MAX_SIDE) {
+    if (!s || errno || end == s || *end || v < 1 || v > max) {
         snprintf(err, errlen, "%s: must be an integer from 1 to %d, got \"%s\"", name,
-                 MAX_SIDE, s ? s : "");
+                 max, s ? s : "");
         return CLI_ERROR;
     }
     *out = (int)v;
@@ -32,15 +35,15 @@ static int parse_side(const char *name, const char *s, int *out, char *err, size
 
 int cli_parse(int argc, char **argv, cli_options *opt, char *err, size_t errlen)
 {
-    *opt = (cli_options){NULL, NULL, 1920, 1080, AOV_SHADED};
+    *opt = (cli_options){NULL, NULL, 1920, 1080, AOV_SHADED, 0};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "-h") || !strcmp(a, "--help")) return CLI_EXIT_HELP;
         if (!strcmp(a, "-W") || !strcmp(a, "--width")) {
-            if (parse_side("--width", v, &opt->width, err, errlen)) return CLI_ERROR;
+            if (parse_count("--width", v, MAX_SIDE, &opt->width, err, errlen)) return CLI_ERROR;
             i++;
         } else if (!strcmp(a, "-H") || !strcmp(a, "--height")) {
-            if (parse_side("--height", v, &opt->height, err, errlen)) return CLI_ERROR;
+            if (parse_count("--height", v, MAX_SIDE, &opt->height, err, errlen)) return CLI_ERROR;
             i++;
         } else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
             if (!v || !image_path_supported(v)) {
@@ -49,6 +52,10 @@ int cli_parse(int argc, char **argv, cli_options *opt, char *err, size_t errlen)
                 return CLI_ERROR;
             }
             opt->output_path = v;
+            i++;
+        } else if (!strcmp(a, "--threads")) {
+            if (parse_count("--threads", v, MAX_THREADS, &opt->threads, err, errlen))
+                return CLI_ERROR;
             i++;
         } else if (!strcmp(a, "--aov")) {
             int found = -1;

@@ -11,6 +11,7 @@ typedef struct {
     const char *output_path;   /* NULL: render and time, write nothing */
     int width, height;
     aov_kind aov;
+    int threads;               /* --threads; 0: every CPU the process may use (stage 8) */
 } cli_options;
 
 enum { CLI_OK = 0, CLI_EXIT_HELP = 1, CLI_ERROR = 2 };

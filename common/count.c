@@ -4,7 +4,11 @@
 #ifdef COUNT_FLOPS
 uint64_t count_flops[PHASES][FLOP_KINDS];
 uint64_t count_work[WORK_KINDS];
+#ifndef _OPENMP
 int count_phase_now = PHASE_SETUP;
+#else
+_Thread_local int count_phase_now = PHASE_SETUP; /* count.h: a threaded stage's */
+#endif
 
 static const char *const flop_names[FLOP_KINDS] = {
     "add", "mul", "fma", "div", "sqrt", "cmp", "other", "pow", "tan", "exp"};

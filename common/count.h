@@ -39,9 +39,19 @@ enum count_phase { PHASE_SETUP, PHASE_MARCH, PHASE_SHADE, PHASES };
 #ifdef COUNT_FLOPS
 extern uint64_t count_flops[PHASES][FLOP_KINDS];
 extern uint64_t count_work[WORK_KINDS];
+#ifndef _OPENMP
 extern int count_phase_now;
 #define FLOPS(kind, n) (count_flops[count_phase_now][kind] += (uint64_t)(n))
 #define WORK(kind, n) (count_work[kind] += (uint64_t)(n))
+#else
+/* A threaded stage (-fopenmp, stage 8): each thread has its phase, and the sums are
+ * atomic, so a test may render on several threads. The renderer's counting build renders
+ * on one (common/main.c), which attributes each count to the phase stage 7 does. */
+extern _Thread_local int count_phase_now;
+#define FLOPS(kind, n) \
+    __atomic_fetch_add(&count_flops[count_phase_now][kind], (uint64_t)(n), __ATOMIC_RELAXED)
+#define WORK(kind, n) __atomic_fetch_add(&count_work[kind], (uint64_t)(n), __ATOMIC_RELAXED)
+#endif
 #define COUNT_PHASE(ph) (count_phase_now = (ph))
 #else
 #define FLOPS(kind, n) ((void)0)

@@ -7,6 +7,7 @@
 #include "cli.h"
 #include "count.h"
 #include "stage.h"
+#include "threads.h"
 #include "timing.h"
 
 #ifndef BUILD_NAME
@@ -54,6 +55,10 @@ int main(int argc, char **argv)
         return 1;
     }
     camera cam = camera_make(&desc.camera, opt.width, opt.height);
+    render_threads = opt.threads; /* a stage on one thread leaves render_threads_used at 1 */
+#ifdef COUNT_FLOPS
+    render_threads = 1; /* counted on one thread: each count in the phase stage 7 gives it */
+#endif
 
     double t0 = seconds_now(), u0 = cpu_seconds_now();
     uint64_t c0 = cycles_now();
@@ -78,9 +83,10 @@ int main(int argc, char **argv)
         printf("{\"stage\": \"%s\", \"scene\": ", BUILD_NAME);
         print_json_string(stdout, opt.scene_path);
         printf(", \"objects\": %d, \"width\": %d, \"height\": %d, \"precision\": \"%s\", "
-               "\"seconds\": %.6f, \"cpu_seconds\": %.6f, \"cycles\": %llu, \"hits\": %zu, "
-               "\"primary_steps\": %llu, \"nonfinite\": %zu",
-               desc.object_count, opt.width, opt.height, REAL_NAME, t1 - t0, u1 - u0,
+               "\"threads\": %d, \"seconds\": %.6f, \"cpu_seconds\": %.6f, \"cycles\": %llu, "
+               "\"hits\": %zu, \"primary_steps\": %llu, \"nonfinite\": %zu",
+               desc.object_count, opt.width, opt.height, REAL_NAME, render_threads_used,
+               t1 - t0, u1 - u0,
                (unsigned long long)(c1 - c0), hits, steps, nonfinite);
         count_print_json(stdout);
         printf("}\n");

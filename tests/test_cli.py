@@ -58,6 +58,11 @@ CLI_CASES = {
     "output-png": (["SCENE", "-o", "OUT/image.png"], 2, ["--output", "image.png"]),
     "output-no-extension": (["SCENE", "-o", "OUT/image"], 2, ["--output", "image"]),
     "output-missing": (["SCENE", "-o"], 2, ["--output"]),
+    "threads-0": (["SCENE", "--threads", "0"], 2, ["--threads", '"0"']),
+    "threads-negative": (["SCENE", "--threads", "-2"], 2, ["--threads", '"-2"']),
+    "threads-2x": (["SCENE", "--threads", "2x"], 2, ["--threads", '"2x"']),
+    "threads-5000": (["SCENE", "--threads", "5000"], 2, ["--threads", '"5000"']),
+    "threads-missing": (["SCENE", "--threads"], 2, ["--threads"]),
 }
 
 # id: (arguments, words) for runs that must exit 1; "BAD" is the scene made by `scene`.
@@ -171,3 +176,17 @@ def test_help(renderer: Renderer) -> None:
     result = run_render(renderer, "--help", timeout=60)
     assert result.returncode == 0
     assert "usage" in result.stdout and result.stderr == ""
+
+
+def test_threads_option(renderer: Renderer) -> None:
+    """--threads N is accepted by every stage: a threaded stage (8 on; lab N's starter is
+    stage N - 1) reports N threads, every other stage renders on one and reports 1;
+    without it a threaded stage uses every CPU the process may use."""
+    stage = int(renderer.name.lstrip("solutionlab")) - renderer.name.startswith("lab")
+    threaded = stage >= 8
+    for n in (1, 3):
+        info = json_line(run_render(renderer, SMALL_SCENE, *SMALL, "--threads", str(n),
+                                    timeout=60))
+        assert info["threads"] == (n if threaded else 1), info
+    info = json_line(run_render(renderer, SMALL_SCENE, *SMALL, timeout=60))
+    assert info["threads"] == (len(os.sched_getaffinity(0)) if threaded else 1), info

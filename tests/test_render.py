@@ -164,8 +164,8 @@ def test_two_runs_give_the_same_bytes(renderer: Renderer, tmp_path: Path) -> Non
 
 def test_json_line_reports_the_render(renderer: Renderer) -> None:
     info = json_line(run_render(renderer, SMALL_SCENE, "-W", str(SMALL_W), "-H", str(SMALL_H)))
-    for key in ("stage", "scene", "objects", "width", "height", "precision", "seconds",
-                "cpu_seconds", "cycles", "hits", "primary_steps", "nonfinite"):
+    for key in ("stage", "scene", "objects", "width", "height", "precision", "threads",
+                "seconds", "cpu_seconds", "cycles", "hits", "primary_steps", "nonfinite"):
         assert key in info, f"the JSON line has no {key!r}: {info}"
     pixels = SMALL_W * SMALL_H
     assert info["stage"] == renderer.name, "the JSON line names another build"
@@ -174,9 +174,11 @@ def test_json_line_reports_the_render(renderer: Renderer) -> None:
     assert info["objects"] == scene_object_count(SMALL_SCENE)
     assert info["precision"] == "float"
     assert info["seconds"] > 0 and info["cycles"] > 0, f"no time measured: {info}"
-    # CPU time of the render alone: never more than its wall time (one thread), plus the
-    # clocks' granularity
-    assert 0 < info["cpu_seconds"] <= info["seconds"] + 2e-3, f"CPU time: {info}"
+    # CPU time of the render alone: never more than its wall time per thread, plus the
+    # clocks' granularity; a stage on one thread reports 1 whatever --threads says
+    assert 1 <= info["threads"] <= max(1, len(os.sched_getaffinity(0))), f"threads: {info}"
+    assert 0 < info["cpu_seconds"] <= info["threads"] * info["seconds"] + 2e-3, (
+        f"CPU time: {info}")
     assert 0 < info["hits"] <= pixels, f"hits {info['hits']} of {pixels} pixels"
     assert info["primary_steps"] >= info["hits"], "fewer primary steps than hits"
     assert info["nonfinite"] == 0
