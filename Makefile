@@ -10,7 +10,7 @@
 
 # The ladder: stage N's solution lives in solutions/labN, its lab starter in labs/labN.
 # A new stage is a new folder plus its number here.
-STAGES := 1 2 3 4 5 6 7
+STAGES := 1 2 3 4 5 6 7 8
 
 CC ?= cc
 BUILD ?= build
@@ -54,6 +54,7 @@ endif
 # Flags a stage's lesson adds (only the stage that teaches them may change them).
 STAGE_CFLAGS_6 := -mavx2 -mfma
 STAGE_CFLAGS_7 := -mavx2 -mfma
+STAGE_CFLAGS_8 := -mavx2 -mfma -fopenmp
 
 VARIANT :=
 VARIANT_CFLAGS := $(OPT)
