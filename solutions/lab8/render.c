@@ -10,6 +10,9 @@
 
 #include "shade.h"
 #include "threads.h"
+#ifdef TILE_COSTS
+#include "timing.h"
+#endif
 
 #define PACKET_W 4 /* a packet is PACKET_W x (LANES / PACKET_W) pixels */
 
@@ -176,6 +179,10 @@ static tile_work *tile_work_new(const scene *s)
     return NULL;
 }
 
+#ifndef TILE_SCHEDULE
+#define TILE_SCHEDULE dynamic /* a knob: -DTILE_SCHEDULE=static deals the tiles out in advance */
+#endif
+
 void render(const scene *s, const camera *cam, framebuffer *fb)
 {
     int across = (fb->width + TILE - 1) / TILE, tiles = across * ((fb->height + TILE - 1) / TILE);
@@ -186,9 +193,17 @@ void render(const scene *s, const camera *cam, framebuffer *fb)
         tile_work *w = tile_work_new(s); /* each thread's own, first touched by it */
         failed = !w;
         /* dynamic: a free thread takes the next tile, so a costly tile delays no one */
-#pragma omp for schedule(dynamic)
-        for (int t = 0; t < tiles; t++)
+#pragma omp for schedule(TILE_SCHEDULE)
+        for (int t = 0; t < tiles; t++) {
+#ifdef TILE_COSTS /* a knob: each tile's cycles and thread on stderr (bench/threads.py) */
+            uint64_t c0 = cycles_now();
+#endif
             if (!failed) failed = render_tile(s, cam, fb, w, t % across * TILE, t / across * TILE);
+#ifdef TILE_COSTS
+            fprintf(stderr, "tile %d %d %llu %d\n", t % across * TILE, t / across * TILE,
+                    (unsigned long long)(cycles_now() - c0), omp_get_thread_num());
+#endif
+        }
         tile_work_free(w);
 #pragma omp single nowait
         used = omp_get_num_threads();
