@@ -25,7 +25,11 @@ the grader's clock, and in the renderer's wall-clock `seconds`):
   counts them.
 
 - lab 7 at the sizes of its targets: stages 6 and 7 on mixed_370 and mixed_10 at 960x540,
-  all.json and scene0 at 1920x1080, and their bound tests per step at 320x180 and 960x540.
+  all.json and scene0 at 1920x1080, and their bound tests per step at 320x180 and 960x540;
+- lab 8's threads: stage 8 on 1 to N threads (at least 2) on mixed_370 at 960x540, not
+  pinned, on the wall clock (bench/threads.py), each tile's cost, and two one-thread copies
+  at once against one alone; its figures (the scaling, the tiles' heat map) are written
+  beside the table.
 
 --stage N measures only stage N's figures (beside stages 1 and N-1, whose own figures stay
 the table's) and adds them to the quoted table, noting the command and date: for a stage
@@ -403,9 +407,89 @@ def measure(rounds: int, quick: bool, log: Callable[[str], None]) -> Table:
     static_figures(t, stages)
     if CULLING in stages:
         culling_figures(t, rounds, quick, log)
+    if THREADS in stages:
+        log("threads: stage 8 on 1 to N threads")
+        threads_set(t, quick, rounds, log)
     for key, (v, text, what) in PAPER.items():
         t.put(key, v, text, what)
     return t
+
+
+THREADS = 8  # the stage on many cores
+THREADS_SIZE = (960, 540)  # the issue's and the paper's size of mixed 371
+FIGURES: dict[str, Path] = {}  # figures a set drew, to be written beside the table
+
+
+def threads_set(t: Table, quick: bool, rounds: int, log: Callable[[str], None]) -> None:
+    """Lab 8: stage 8's scaling, its tiles' costs and two copies at once (bench/threads.py),
+    on the CPUs this process may use, not pinned: threads need more than one core."""
+    from bench import threads as thr
+
+    size = (64, 36) if quick else THREADS_SIZE
+    timed = binary("8")
+    knob = common.build(Build(8, BUILD_ROOT / "knob-tilecosts", extra_cflags="-DTILE_COSTS"))
+    scene = scene_path("mixed_370")
+    counts = list(range(1, max(2, thr.cpus()) + 1))
+    load0 = os.getloadavg()[0]
+    rows = thr.scaling(timed, scene, size, counts, rounds, log)
+    where = (f"stage 8 on mixed_370 {size[0]}x{size[1]}, threads {counts[0]} to {counts[-1]} "
+             f"alternating, minimum wall-clock `seconds` of {rounds} rounds after one warm-up, "
+             f"not pinned")
+    for r in rows:
+        n = r["threads"]
+        t.put(f"wall.mixed_370.8t{n}", r["seconds"], secs, f"{n} thread(s): {where}")
+        t.put(f"cpu.mixed_370.8t{n}", r["cpu_seconds"], secs,
+              f"minimum CPU time (all threads) on {n} thread(s): {where}")
+        if n > 1:
+            t.put(f"xt.mixed_370.{n}", r["speedup"], factor, f"{n} threads over one: {where}")
+            t.put(f"eff.mixed_370.{n}", r["efficiency"], pct,
+                  f"parallel efficiency (speedup / threads) on {n} threads: {where}")
+            t.put(f"kf.mixed_370.{n}", r["karp_flatt"], pct, f"Karp-Flatt serial fraction "
+                  f"(n / speedup - 1) / (n - 1) on {n} threads: {where}")
+    t.put("threads.cpus", thr.cpus(), lambda v: f"{v:.0f}", "the CPUs the measuring "
+          "process may use (sched_getaffinity)")
+    t.put("threads.load", load0, lambda v: f"{v:.1f}", f"the load average (1 minute) when "
+          f"the threads set began: {where}")
+    costs = thr.tile_costs(knob, scene, size)
+    ordered = [costs[k] for k in sorted(costs, key=lambda k: (k[1], k[0]))]
+    what = (f"each 16x16 tile's time-stamp cycles (the least of {thr.COST_RUNS} runs), stage 8 "
+            f"-DTILE_COSTS on one thread, mixed_370 {size[0]}x{size[1]}")
+    t.put("tiles.max_mean", max(ordered) / (sum(ordered) / len(ordered)), lambda v: f"{v:.0f}",
+          f"the costliest tile over the mean tile: {what}")
+    t.put("tiles.zero_share", sum(c < 0.1 * sum(ordered) / len(ordered) for c in ordered) /
+          len(ordered), pct, f"the share of tiles that cost under a tenth of the mean: {what}")
+    for n in (2, 16):
+        sched = thr.schedule_speedups(ordered, n)
+        for kind in ("static", "dynamic"):
+            how_dealt = ("n equal runs of consecutive tiles, dealt out in advance" if
+                         kind == "static" else "the next tile to the first thread free")
+            t.put(f"tiles.{kind}.{n}", sched[kind], factor, f"the speedup on {n} threads that "
+                  f"the tiles' costs alone allow with OpenMP's {kind} schedule ({how_dealt}): "
+                  f"{what}")
+    copies = thr.two_copies(timed, scene, size, max(1, rounds // 2), log)
+    if copies:
+        t.put("copies.mixed_370", copies["ratio"], ratio, f"two one-thread renders at once on "
+              f"two cores (the slower of the two) over one alone, minima of "
+              f"{max(1, rounds // 2)} rounds, stage 8 mixed_370 {size[0]}x{size[1]}")
+    best = min(r["seconds"] for r in rows)
+    written = size[0] * size[1] * (3 * 4 + 3 * 4 + 4 + 4 + 4)  # colour, normal, depth, id, steps
+    t.put("fb.mb_s", written / best / 1e6, lambda v: f"{v:.0f} MB/s", f"the framebuffer's "
+          f"bytes (36 per pixel) over the fastest render: {where}")
+    t.put("cache.l2_kib", thr.cache_kib(2), lambda v: f"{v:.0f} KiB", "the level-2 cache of "
+          "one core (/sys/devices/system/cpu/cpu0/cache; 0 where the system does not say)")
+    t.put("cache.l3_kib", thr.cache_kib(3), lambda v: f"{v:.0f} KiB", "the level-3 cache, "
+          "shared by the cores (/sys/devices/system/cpu/cpu0/cache)")
+    data = {"rows": rows, "width": size[0], "height": size[1], "scene": "mixed_370",
+            "rounds": rounds, "cpus": thr.cpus(), "load_before": [round(load0, 2)],
+            "load_after": [round(os.getloadavg()[0], 2)]}
+    tmp = BUILD_ROOT / "threads"
+    FIGURES["scaling"] = thr.figure_scaling(rows, tmp / "scaling.png", f"stage 8, mixed_370 "
+                                            f"{size[0]}x{size[1]}: minimum of {rounds} rounds, "
+                                            f"load {data['load_before'][0]} -> "
+                                            f"{data['load_after'][0]}")
+    FIGURES["tile-costs"] = thr.figure_tiles(costs, size, tmp / "tile_costs.png",
+                                             f"stage 8: each 16x16 tile's time on one "
+                                             f"thread, mixed_370 {size[0]}x{size[1]}")
 
 
 def noise(t: Table, quick: bool, size: tuple[int, int], log: Callable[[str], None]) -> None:
@@ -584,6 +668,8 @@ def stage_figures(n: int, rounds: int, quick: bool, log: Callable[[str], None]) 
     static_figures(t, [n])
     if n == CULLING:
         culling_figures(t, rounds, quick, log)
+    if n == THREADS:
+        threads_set(t, quick, rounds, log)
     return t
 
 
@@ -670,9 +756,16 @@ def main(argv: list[str] | None = None) -> int:
     path = common.write_json(args.out / f"{name}.json", data)
     from grader import imageio
     imageio.atomic_write_bytes(args.out / f"{name}.md", markdown(data).encode())
+    write_figures(args.out, name)
     con.print(f"measured: {rel(path)} and {rel(args.out / f'{name}.md')} "
               f"({len(table.figures)} figures, {info['minutes']} minutes)", markup=False)
     return 0
+
+
+def write_figures(out: Path, name: str) -> None:
+    """The figures a set drew, beside the table: NAME-scaling.png, NAME-tile-costs.png."""
+    for what, path in FIGURES.items():
+        shutil.copyfile(path, out / f"{name}-{what}.png")
 
 
 def add_stage(args: argparse.Namespace, started: float, load0: tuple[float, ...],
@@ -691,6 +784,7 @@ def add_stage(args: argparse.Namespace, started: float, load0: tuple[float, ...]
     common.write_json(path, data)
     from grader import imageio
     imageio.atomic_write_bytes(path.with_suffix(".md"), markdown(data).encode())
+    write_figures(args.out, path.stem)
     log(f"measured: {len(table.figures)} figures of stage {args.stage} added to {rel(path)} "
         f"({info['minutes']} minutes)")
     return 0

@@ -1,6 +1,7 @@
 # mk/bench.mk: the benchmarks, the run-time-against-error study, the stress suite, the demo.
 #
-#   make bench [QUICK=1] [WIDTH= HEIGHT=]   time, count, check every stage; knob sweep
+#   make bench [QUICK=1] [WIDTH= HEIGHT=]   time, count, check every stage; knob sweep;
+#                          stage 8 on 1 to N threads and its tiles' costs (bench/threads.py)
 #   make bench-ladder [PUBLISHED=path/to/main [PUBLISHED_IMPLS="ref vec4"]]
 #                          every stage on mixed 371 (960x540) and all.json (1920x1080),
 #                          and a published build timed in the same rounds
@@ -27,6 +28,7 @@ BENCH_SIZE = $(if $(WIDTH),--width $(WIDTH)) $(if $(HEIGHT),--height $(HEIGHT))
 bench: venv
 	$(BENCH_PY) -m bench.run_bench $(BENCH_QUICK) $(BENCH_ARGS) $(BENCH_SIZE)
 	$(BENCH_PY) -m bench.error_study $(BENCH_QUICK) $(BENCH_ARGS)
+	$(if $(filter 8,$(BENCH_STAGES)),$(BENCH_PY) -m bench.threads $(BENCH_QUICK))
 
 bench-ladder: venv
 	$(BENCH_PY) -m bench.ladder $(BENCH_ARGS) $(if $(PUBLISHED),--published "$(PUBLISHED)") \
