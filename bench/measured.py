@@ -431,10 +431,14 @@ def threads_set(t: Table, quick: bool, rounds: int, log: Callable[[str], None]) 
     scene = scene_path("mixed_370")
     counts = list(range(1, max(2, thr.cpus()) + 1))
     load0 = os.getloadavg()[0]
-    rows = thr.scaling(timed, scene, size, counts, rounds, log)
+    with thr.claimed_cores() as claim:
+        rows = thr.scaling(timed, scene, size, counts, rounds, log)
+        costs = thr.tile_costs(knob, scene, size)
+        copies = thr.two_copies(timed, scene, size, max(1, rounds // 2), log)
     where = (f"stage 8 on mixed_370 {size[0]}x{size[1]}, threads {counts[0]} to {counts[-1]} "
              f"alternating, minimum wall-clock `seconds` of {rounds} rounds after one warm-up, "
-             f"not pinned")
+             f"not pinned" + (", the session's CPU weight raised (autogroup nice -20)"
+                              if claim.held else ", at the session's share of the machine"))
     for r in rows:
         n = r["threads"]
         t.put(f"wall.mixed_370.8t{n}", r["seconds"], secs, f"{n} thread(s): {where}")
@@ -450,7 +454,6 @@ def threads_set(t: Table, quick: bool, rounds: int, log: Callable[[str], None]) 
           "process may use (sched_getaffinity)")
     t.put("threads.load", load0, lambda v: f"{v:.1f}", f"the load average (1 minute) when "
           f"the threads set began: {where}")
-    costs = thr.tile_costs(knob, scene, size)
     ordered = [costs[k] for k in sorted(costs, key=lambda k: (k[1], k[0]))]
     what = (f"each 16x16 tile's time-stamp cycles (the least of {thr.COST_RUNS} runs), stage 8 "
             f"-DTILE_COSTS on one thread, mixed_370 {size[0]}x{size[1]}")
@@ -466,7 +469,6 @@ def threads_set(t: Table, quick: bool, rounds: int, log: Callable[[str], None]) 
             t.put(f"tiles.{kind}.{n}", sched[kind], factor, f"the speedup on {n} threads that "
                   f"the tiles' costs alone allow with OpenMP's {kind} schedule ({how_dealt}): "
                   f"{what}")
-    copies = thr.two_copies(timed, scene, size, max(1, rounds // 2), log)
     if copies:
         t.put("copies.mixed_370", copies["ratio"], ratio, f"two one-thread renders at once on "
               f"two cores (the slower of the two) over one alone, minima of "

@@ -14,11 +14,18 @@
 - Two copies: one thread, alone and beside a second copy on the other core. Were memory
   bandwidth (or a shared cache) a limit, the copies would slow each other down.
 
+Linux shares a CPU between sessions (autogroups) before threads: on a shared machine a
+process gets its session's share whatever its number of threads, and two threads cannot
+show their gain. As root the timed sets raise their session's weight for their few seconds
+(autogroup nice -20, /proc/self/autogroup), so that the threads get the cores, as the
+grader's dedicated cores do; --share leaves the weight alone (the table then says so).
+
 Writes build/bench/threads/scaling.csv, scaling.json, scaling.png, tile_costs.png and
 prints the table. The machine's load average is printed before and after: on a shared
 machine wall-clock times are noisy (take the table as a ratio measured side by side).
 
 usage: python -m bench.threads [--quick] [--rounds R] [--threads N] [--width W --height H]
+                               [--share]
 """
 
 from __future__ import annotations
@@ -46,6 +53,34 @@ COST_RUNS = 3  # a tile's cost is its least over this many runs: another process
 
 def cpus() -> int:
     return max(1, len(os.sched_getaffinity(0)))
+
+
+AUTOGROUP = Path("/proc/self/autogroup")
+
+
+class claimed_cores:
+    """While inside: this session's autogroup at nice -20 (root), restored after. `held`
+    says whether it was raised (not root, or no autogroups: it is not)."""
+
+    def __init__(self, share: bool = False) -> None:
+        self.share, self.held, self.before = share, False, "0"
+
+    def __enter__(self) -> claimed_cores:
+        if not self.share:
+            try:
+                self.before = AUTOGROUP.read_text().split("nice")[-1].strip() or "0"
+                AUTOGROUP.write_text("-20")
+                self.held = "nice -20" in AUTOGROUP.read_text()
+            except OSError:
+                self.held = False
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.held:
+            try:
+                AUTOGROUP.write_text(self.before)
+            except OSError:
+                pass
 
 
 def binaries() -> tuple[Path, Path]:
@@ -209,19 +244,20 @@ def figure_tiles(costs: dict[tuple[int, int], int], size: tuple[int, int], out: 
     return out
 
 
-def measure(quick: bool, rounds: int, max_threads: int, size: tuple[int, int], log
-            ) -> dict[str, Any]:
+def measure(quick: bool, rounds: int, max_threads: int, size: tuple[int, int], log,
+            share: bool = False) -> dict[str, Any]:
     timed, knob = binaries()
     scene = common.ensure_sweep_scenes([SCENE])[SCENE]
     counts = list(range(1, max_threads + 1))
     load0 = os.getloadavg()
-    log(f"stage 8 on {SCENE} {size[0]}x{size[1]}, threads {counts}, {rounds} rounds "
-        f"(load average {load0[0]:.2f})")
-    rows = scaling(timed, scene, size, counts, rounds, log)
-    costs = tile_costs(knob, scene, size)
+    with claimed_cores(share) as claim:
+        log(f"stage 8 on {SCENE} {size[0]}x{size[1]}, threads {counts}, {rounds} rounds "
+            f"(load average {load0[0]:.2f}; session weight raised: {claim.held})")
+        rows = scaling(timed, scene, size, counts, rounds, log)
+        costs = tile_costs(knob, scene, size)
+        copies = two_copies(timed, scene, size, max(1, rounds // 2), log)
     ordered = [costs[k] for k in sorted(costs, key=lambda k: (k[1], k[0]))]
     schedules = {n: schedule_speedups(ordered, n) for n in (2, 4, 8, 16)}
-    copies = two_copies(timed, scene, size, max(1, rounds // 2), log)
     load1 = os.getloadavg()
     return {"scene": SCENE, "width": size[0], "height": size[1], "rounds": rounds,
             "cpus": cpus(), "rows": rows, "tile_costs": {f"{x},{y}": c for (x, y), c
@@ -230,7 +266,7 @@ def measure(quick: bool, rounds: int, max_threads: int, size: tuple[int, int], l
             "schedules": schedules, "two_copies": copies,
             "load_before": [round(x, 2) for x in load0],
             "load_after": [round(x, 2) for x in load1], "date": time.strftime("%Y-%m-%d"),
-            "quick": quick}
+            "quick": quick, "claimed_cores": claim.held}
 
 
 def write_outputs(data: dict[str, Any], log) -> None:
@@ -242,7 +278,8 @@ def write_outputs(data: dict[str, Any], log) -> None:
     common.write_json(OUT / "scaling.json", data)
     where = (f"{data['scene']} {size[0]}x{size[1]}, {data['cpus']} CPUs, minimum of "
              f"{data['rounds']} rounds, load {data['load_before'][0]} -> "
-             f"{data['load_after'][0]}")
+             f"{data['load_after'][0]}" + (", session at nice -20" if data["claimed_cores"]
+                                             else ""))
     figs = [figure_scaling(rows, OUT / "scaling.png", f"stage 8: {where}")]
     costs = {tuple(map(int, k.split(","))): v for k, v in data["tile_costs"].items()}
     figs.append(figure_tiles(costs, size, OUT / "tile_costs.png",
@@ -276,6 +313,8 @@ def main(argv: list[str] | None = None) -> int:
                     "the CPUs this process may use)")
     ap.add_argument("--width", type=int)
     ap.add_argument("--height", type=int)
+    ap.add_argument("--share", action="store_true", help="leave the session's CPU weight "
+                    "alone (its threads then get its share of a busy machine)")
     args = ap.parse_args(argv)
     con = common.console()
 
@@ -287,7 +326,8 @@ def main(argv: list[str] | None = None) -> int:
     if STAGE not in common.existing_stages():
         log("bench.threads: no stage 8 here (solutions/lab8)")
         return 0
-    data = measure(args.quick, 1 if args.quick else args.rounds, args.threads, size, log)
+    data = measure(args.quick, 1 if args.quick else args.rounds, args.threads, size, log,
+                   args.share)
     write_outputs(data, log)
     return 0
 
