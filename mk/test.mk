@@ -9,6 +9,7 @@
 #   make test            everything: deps, every stage and lab, unit tests, the fuzz
 #                        regression corpus (make fuzz-replay, mk/fuzz.mk), pytest
 #   make check           sanitizer builds (DEBUG=1) of every solution: unit tests, renders
+#                        (one on 3 threads: stage 8's threads under the sanitizers)
 #   make valgrind        memcheck of $(BUILD)/solution1/render, good and bad input, and of
 #                        the last stage this machine runs on a good render
 #
@@ -163,6 +164,7 @@ check: $(BAD_SCENE)
 	  r=$(BUILD)/solution$$n$(VARIANT)/render; out=$(BUILD)/check/solution$$n; \
 	  export $(SANITIZER_ENV); \
 	  $(call expect_status,0,$$r $(CHECK_SCENE) -W 64 -H 36 -o $$out.ppm >/dev/null); \
+	  $(call expect_status,0,$$r $(CHECK_SCENE) -W 67 -H 37 --threads 3 >/dev/null); \
 	  for aov in shaded depth normal id steps; do \
 	    $(call expect_status,0,$$r $(CHECK_SCENE) -W 64 -H 36 --aov $$aov \
 	      -o $$out-$$aov.pfm >/dev/null); done; \
