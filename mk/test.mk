@@ -181,7 +181,8 @@ endif
 
 # ---- make valgrind ----
 
-VALGRIND := valgrind -q --leak-check=full --errors-for-leak-kinds=definite,indirect,possible
+VALGRIND := valgrind -q --leak-check=full --errors-for-leak-kinds=definite,indirect,possible \
+	--suppressions=tests/valgrind.supp
 
 # The last stage this machine can run, which is the one most unlike stage 1.
 VALGRIND_LAST := $(BUILD)/solution$(lastword $(RUN_SOLUTIONS))$(VARIANT)/render
