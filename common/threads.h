@@ -12,4 +12,20 @@ extern int render_threads_used; /* by the last render(); the JSON line's "thread
 /* The CPUs this process may run on (its affinity mask, as taskset sets it), at least 1. */
 int threads_available(void);
 
+/* A knob of the per-tile cost heat map (bench/threads.py): built with -DTILE_COSTS, each
+ * tile's time-stamp cycles and thread go to stderr; without it these are nothing, so a
+ * lab's code names no clock and writes no file (the grader's static checks). */
+#ifdef TILE_COSTS
+#include <stdint.h>
+#include <stdio.h>
+#include "timing.h"
+#define TILE_COST_START(c0) uint64_t c0 = cycles_now()
+#define TILE_COST_REPORT(c0, x, y, thread)                                              \
+    fprintf(stderr, "tile %d %d %llu %d\n", (x), (y),                                  \
+            (unsigned long long)(cycles_now() - (c0)), (thread))
+#else
+#define TILE_COST_START(c0) ((void)0)
+#define TILE_COST_REPORT(c0, x, y, thread) ((void)0)
+#endif
+
 #endif

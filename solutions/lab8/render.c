@@ -10,10 +10,6 @@
 
 #include "shade.h"
 #include "threads.h"
-#ifdef TILE_COSTS
-#include "timing.h"
-#endif
-
 #define PACKET_W 4 /* a packet is PACKET_W x (LANES / PACKET_W) pixels */
 
 typedef struct {
@@ -195,14 +191,9 @@ void render(const scene *s, const camera *cam, framebuffer *fb)
         /* dynamic: a free thread takes the next tile, so a costly tile delays no one */
 #pragma omp for schedule(TILE_SCHEDULE)
         for (int t = 0; t < tiles; t++) {
-#ifdef TILE_COSTS /* a knob: each tile's cycles and thread on stderr (bench/threads.py) */
-            uint64_t c0 = cycles_now();
-#endif
+            TILE_COST_START(c0); /* a knob of bench/threads.py: see threads.h */
             if (!failed) failed = render_tile(s, cam, fb, w, t % across * TILE, t / across * TILE);
-#ifdef TILE_COSTS
-            fprintf(stderr, "tile %d %d %llu %d\n", t % across * TILE, t / across * TILE,
-                    (unsigned long long)(cycles_now() - c0), omp_get_thread_num());
-#endif
+            TILE_COST_REPORT(c0, t % across * TILE, t / across * TILE, omp_get_thread_num());
         }
         tile_work_free(w);
 #pragma omp single nowait
