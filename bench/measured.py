@@ -388,20 +388,7 @@ def measure(rounds: int, quick: bool, log: Callable[[str], None]) -> Table:
     grader_work(t, stages)
     log("the slides' counts on mixed_50 at the timed size")
     for n in stages:
-        line = counts(str(n), "mixed_50", size)
-        f, w = line["flops"], line["work"]
-        for key, v, what in (("flops", f["total"], "flops (weighted total)"),
-                             ("march_flops", f["march"]["total"], "march flops"),
-                             ("sqrt", f["sqrt"], "square roots"),
-                             ("exact_evals", w["exact_evals"], "exact evaluations"),
-                             ("bound_evals", w["bound_evals"], "bound tests"),
-                             ("mvm", w["mvm"], "matrix-vector products"),
-                             ("steps", w["steps"], "march steps")):
-            t.put(f"c.{n}.{key}", v, sig3, f"{what}: stage {n}, counting build, mixed_50 "
-                  f"{size[0]}x{size[1]}")
-        t.put(f"fpc.{n}", f["total"] / t.value(f"cycles.mixed_50.{n}"), lambda v: f"{v:.2f}",
-              f"flops per time-stamp cycle: stage {n}'s count over its fastest run's cycles, "
-              f"mixed_50 {size[0]}x{size[1]}")
+        put_counts(t, n, size)
 
     log("static checks")
     static_figures(t, stages)
@@ -540,6 +527,24 @@ def noise(t: Table, quick: bool, size: tuple[int, int], log: Callable[[str], Non
           f"the median share of the speed points the copy earned: {what}")
 
 
+def put_counts(t: Table, n: int, size: tuple[int, int]) -> None:
+    """The slides' counts of stage n on mixed_50 at the timed size (counting build), and its
+    flops per time-stamp cycle over its fastest timed run (cycles.mixed_50.n, put before)."""
+    line = counts(str(n), "mixed_50", size)
+    f, w = line["flops"], line["work"]
+    for key, v, what in (("flops", f["total"], "flops (weighted total)"),
+                         ("march_flops", f["march"]["total"], "march flops"),
+                         ("sqrt", f["sqrt"], "square roots"),
+                         ("exact_evals", w["exact_evals"], "exact evaluations"),
+                         ("bound_evals", w["bound_evals"], "bound tests"),
+                         ("mvm", w["mvm"], "matrix-vector products"),
+                         ("steps", w["steps"], "march steps")):
+        t.put(f"c.{n}.{key}", v, sig3, f"{what}: stage {n}, counting build, mixed_50 "
+              f"{size[0]}x{size[1]}")
+    t.put(f"fpc.{n}", f["total"] / t.value(f"cycles.mixed_50.{n}"), lambda v: f"{v:.2f}",
+          f"flops per time-stamp cycle: stage {n}'s count over its fastest run's cycles, "
+          f"mixed_50 {size[0]}x{size[1]}")
+
 def grader_work(t: Table, stages: list[int]) -> None:
     """Each lab's work metric from the counting build's counters where they count what the
     grader counts (the grader counts by valgrind, grader/work.py; instructions have no
@@ -653,20 +658,7 @@ def stage_figures(n: int, rounds: int, quick: bool, log: Callable[[str], None]) 
     put_overall(t, got, "mixed_370", [n], how(r370, size, len(tags)))
     put_work(t, f"w.{n}", str(n), "mixed_50", COUNT_SIZE)
     grader_work(t, [prev, n])
-    line = counts(str(n), "mixed_50", size)
-    f, w = line["flops"], line["work"]
-    for key, v, what in (("flops", f["total"], "flops (weighted total)"),
-                         ("march_flops", f["march"]["total"], "march flops"),
-                         ("sqrt", f["sqrt"], "square roots"),
-                         ("exact_evals", w["exact_evals"], "exact evaluations"),
-                         ("bound_evals", w["bound_evals"], "bound tests"),
-                         ("mvm", w["mvm"], "matrix-vector products"),
-                         ("steps", w["steps"], "march steps")):
-        t.put(f"c.{n}.{key}", v, sig3, f"{what}: stage {n}, counting build, mixed_50 "
-              f"{size[0]}x{size[1]}")
-    t.put(f"fpc.{n}", f["total"] / t.value(f"cycles.mixed_50.{n}"), lambda v: f"{v:.2f}",
-          f"flops per time-stamp cycle: stage {n}'s count over its fastest run's cycles, "
-          f"mixed_50 {size[0]}x{size[1]}")
+    put_counts(t, n, size)
     static_figures(t, [n])
     if n == CULLING:
         culling_figures(t, rounds, quick, log)
