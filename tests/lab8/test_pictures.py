@@ -25,9 +25,13 @@ def renderer(name: str) -> Renderer:
     if not (REPO / "solutions" / "lab8").is_dir():
         pytest.skip("no solutions/lab8 here (a student handout)")
     path = BUILD / name / "render"
+    if not path.is_file() and "avx2" not in Path("/proc/cpuinfo").read_text():
+        pytest.skip("stages 7 and 8 need a CPU with AVX2 and FMA")
+    if not path.is_file() and name.endswith("-count"):
+        # make test builds the solutions, not their counting builds: this test makes them
+        from bench.common import Build, build
+        path = build(Build(int(name[len("solution"):-len("-count")]), BUILD, count=True))
     if not path.is_file():
-        if "avx2" not in Path("/proc/cpuinfo").read_text():
-            pytest.skip("stages 7 and 8 need a CPU with AVX2 and FMA")
         pytest.fail(f"{path} not built; run `make solutions` (or `make test`)")
     return Renderer(name, path)
 
