@@ -72,6 +72,20 @@ def stage_cflags(stage: int, makefile: Path = ROOT / "Makefile") -> list[str]:
     return match.group(1).split() if match else []
 
 
+def threaded_stage(stage: int, makefile: Path = ROOT / "Makefile") -> bool:
+    """Whether stage N's lesson is threads (its build adds -fopenmp): timed on one core it
+    shows nothing of its lesson."""
+    return "-fopenmp" in stage_cflags(stage, makefile)
+
+
+def lesson_names(tolerances: Path = ROOT / "grader" / "tolerances.toml") -> dict[int, str]:
+    """{N: lab N's lesson} from the grader's rules ([labs.N] lesson), the one place a
+    stage is named."""
+    import tomllib
+    labs = tomllib.loads(tolerances.read_text(encoding="utf-8")).get("labs", {})
+    return {int(n): lab["lesson"] for n, lab in labs.items() if "lesson" in lab}
+
+
 def stage_sources(stage: int) -> list[Path]:
     folder = ROOT / "solutions" / f"lab{stage}"
     return sorted(folder.glob("*.[ch]")) + sorted((ROOT / "common").glob("*.[ch]"))

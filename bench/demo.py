@@ -1,8 +1,10 @@
 """`make demo`: one scene, rendered by every stage in turn, with a live table.
 
-Builds what it needs, renders the scene with each existing stage (pinned to one core),
-and shows the time, the speedup over stage 1 and the error against stage 1's picture
-(the published pixel rule and PSNR) as each stage finishes. Then writes into build/demo/:
+Builds what it needs, renders the scene with each existing stage (pinned to one core;
+a stage whose lesson is threads on every CPU the process may use, by the wall clock, its
+threads in the titles), and shows the time, the speedup over stage 1 and the error
+against stage 1's picture (the published pixel rule and PSNR) as each stage finishes.
+Then writes into build/demo/:
 montage.png (the pictures, labelled), steps.png (a heat map of the march steps per
 pixel) and speedup.png (a bar plot), and prints where they are.
 
@@ -24,11 +26,18 @@ OUT = common.ROOT / "build" / "demo"
 DEFAULT_SCENE = common.SCENES_DIR / "mixed_50.json"
 
 
+def cores(rows: list[dict[str, Any]]) -> str:
+    """Where the stages ran: one core, but a threaded stage on its threads."""
+    threaded = [f"stage {r['stage']} on {r['threads']} threads" for r in rows
+                if r["threads"] > 1]
+    return "one core" + (f" ({', '.join(threaded)})" if threaded else "")
+
+
 def table(rows: list[dict[str, Any]], total: int, scene: Path, w: int, h: int):
     from rich.table import Table
     from bench.figures import stage_label
     busy = any(r.get("busy") for r in rows)
-    t = Table(title=f"{rel(scene)} at {w}x{h}, one core" + (
+    t = Table(title=f"{rel(scene)} at {w}x{h}, {cores(rows)}" + (
         " (* CPU time: the core was busy)" if busy else ""), min_width=78)
     for col in ("stage", "seconds", "speedup over stage 1", "over tol % vs stage 1",
                 "PSNR dB vs stage 1"):
@@ -59,7 +68,8 @@ def montage(rows: list[dict[str, Any]], path: Path, scene: Path) -> Path:
         ax.imshow(imageio.read_ppm(r["image"]))
         err = "" if r["stage"] == rows[0]["stage"] else (
             f", {common.fmt(r['pixels_over_tol_pct'], 2)}% over tol")
-        ax.set_title(f"{stage_label(r['stage'])}\n{r['seconds']:.2f} s, "
+        on = f" on {r['threads']} threads" if r["threads"] > 1 else ""
+        ax.set_title(f"{stage_label(r['stage'])}\n{r['seconds']:.2f} s{on}, "
                      f"{r['speedup']:.1f}x{err}", fontsize=13)
     fig.suptitle(f"Every stage renders {rel(scene)}", fontsize=16)
     return _save(fig, path, dpi=110)
@@ -90,7 +100,7 @@ def speedup_plot(rows: list[dict[str, Any]], path: Path, scene: Path, w: int, h:
     ax.set_xticks(list(xs), [stage_label(r["stage"]).replace(" ", "\n", 1) for r in rows])
     ax.set_ylabel("speedup over stage 1")
     ax.set_ylim(0, max(r["speedup"] for r in rows) * 1.25)
-    ax.set_title(f"Speedup of each stage, {rel(scene)} at {w}x{h}, one core")
+    ax.set_title(f"Speedup of each stage, {rel(scene)} at {w}x{h}, {cores(rows)}")
     return _save(fig, path)
 
 
@@ -130,11 +140,14 @@ def run(args: argparse.Namespace) -> int:
         for s in stages:
             progress.update(task, description=f"rendering stage {s}")
             img = OUT / f"stage{s}.ppm"
-            r = common.render(binaries[s], scene, w, h, out=img, pin=True)
-            busy = r["cpu_seconds"] > 0 and r["seconds"] > common.BUSY * r["cpu_seconds"]
+            threaded = common.threaded_stage(s)  # its lesson needs the other cores
+            r = common.render(binaries[s], scene, w, h, out=img, pin=not threaded)
+            busy = (not threaded and r["cpu_seconds"] > 0
+                    and r["seconds"] > common.BUSY * r["cpu_seconds"])
             # on a busy core the wall time counts other processes too: use the CPU time
             row = {"stage": s, "seconds": r["cpu_seconds"] if busy else r["seconds"],
                    "wall_seconds": r["seconds"], "busy": busy, "image": img,
+                   "threads": int(r.get("threads", 1)),
                    "nonfinite": r["nonfinite"]}
             row["speedup"] = (rows[0]["seconds"] if rows else r["seconds"]) / r["seconds"]
             if rows:

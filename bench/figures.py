@@ -15,13 +15,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from bench.common import AVX2_PEAK, FLOP_KINDS, SCALAR_PEAK  # noqa: E402
+from bench.common import AVX2_PEAK, FLOP_KINDS, SCALAR_PEAK, lesson_names  # noqa: E402
 
 SLIDE = (11, 6.2)  # inches: 16:9, readable when the PNG fills a slide
 DPI = 150
-STAGE_NAMES = {1: "1 baseline", 2: "2 inlining", 3: "3 sqrt avoidance",
-               4: "4 enclosing spheres", 5: "5 object-space rays", 6: "6 AVX2",
-               7: "7 culling"}
+STAGE_NAMES = {n: f"{n} {lesson}" for n, lesson in lesson_names().items()}  # "6 AVX2"
 CATEGORY_LABELS = {"add": "add", "mul": "mul", "fma": "FMA (x2)", "div": "div",
                    "sqrt": "sqrt", "cmp": "cmp", "other": "other",
                    "pow": "pow (x30)", "tan": "tan (x30)", "exp": "exp (x30)"}

@@ -25,6 +25,28 @@ def test_makefile_stages_and_existing_stages(tmp_path):
     assert common.parse_stages_arg("") == present
 
 
+def test_threaded_stages_and_lesson_names(tmp_path):
+    mk = tmp_path / "Makefile"
+    mk.write_text("STAGE_CFLAGS_6 := -mavx2 -mfma\nSTAGE_CFLAGS_8 := -mavx2 -mfma -fopenmp\n")
+    assert common.threaded_stage(8, mk) and not common.threaded_stage(6, mk)
+    assert not common.threaded_stage(3, mk)
+    rules = tmp_path / "tolerances.toml"
+    rules.write_text('[labs.1]\nlesson = "baseline"\n[labs.2]\ntier = "tight"\n')
+    assert common.lesson_names(rules) == {1: "baseline"}
+    # every stage of this repository is named in the figures and the demo by its lesson
+    for n in common.existing_stages():
+        assert figures.stage_label(n) == f"{n} {common.lesson_names()[n]}"
+    assert all(common.threaded_stage(n) for n, lesson in common.lesson_names().items()
+               if lesson == "threads" and n in common.existing_stages())
+
+
+def test_demo_titles_say_where_a_threaded_stage_ran():
+    from bench import demo
+    one = [{"stage": 1, "threads": 1}, {"stage": 7, "threads": 1}]
+    assert demo.cores(one) == "one core"
+    assert demo.cores(one + [{"stage": 8, "threads": 2}]) == "one core (stage 8 on 2 threads)"
+
+
 def test_params_defaults_reads_the_knobs():
     d = common.params_defaults()
     for knob in ("HIT_EPS", "MAX_STEPS", "NORMAL_DELTA", "SHADOW_K", "MAX_DISTANCE"):
