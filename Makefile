@@ -86,8 +86,10 @@ RUN_SOLUTIONS := $(foreach n,$(SOLUTION_STAGES),$(if $(call stage_runs,$(n)),$(n
 .PHONY: all help solutions labs clean FORCE
 all: solutions labs
 
+# The Makefile's header, then each mk/*.mk's: every target a user runs, with its variables.
 help:
-	@sed -n '1,/^$$/p' Makefile | sed 's/^# \{0,1\}//'
+	@for f in Makefile $(sort $(wildcard mk/*.mk)); do \
+		sed -n '1,/^$$/p' $$f | sed 's/^# \{0,1\}//'; done
 
 # stage_rules(NAME, SOURCE_DIR, STAGE_NUMBER): the targets of one build of one stage.
 define stage_rules

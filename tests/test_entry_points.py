@@ -8,6 +8,7 @@ must be missing), and a Python that does not exist where the environment must be
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -73,3 +74,18 @@ def test_setting_up_is_never_refused_for_what_it_installs(tmp_path: Path) -> Non
     for goal in ("deps", "test", "venv", "help"):
         run = make("-n", goal, f"BUILD={tmp_path}/build", "EXTRA_CFLAGS=-nostdinc")
         assert f"make {goal}:" not in run.stdout + run.stderr, (goal, lines(run)[:3])
+
+
+def test_make_help_lists_every_target_the_readmes_name() -> None:
+    """`make help` is where a new user looks first: every `make X` of the top README's
+    first screen and of the included makefiles' headers is in it."""
+    run = make("help")
+    assert run.returncode == 0, lines(run)
+    def goals(text: str, pattern: str) -> set[str]:  # lab3 and labN are one goal: labN
+        return {re.sub(r"\d+$", "N", g) for g in re.findall(pattern, text)}
+
+    listed = goals(run.stdout, r"make ([a-zA-Z][a-zA-Z0-9-]*)")
+    readme = (REPO / "README.md").read_text(encoding="utf-8").split("## Layout")[0]
+    named = goals(readme, r"`make ([a-z][a-z0-9-]*)")
+    named |= {"demo", "bench", "batch", "slides", "stress", "check", "valgrind", "fuzz"}
+    assert named <= listed, sorted(named - listed)
