@@ -1,12 +1,12 @@
 """`make demo`: one scene, rendered by every stage in turn, with a live table.
 
-Builds what it needs, renders the scene with each existing stage (pinned to one core;
-a stage whose lesson is threads on every CPU the process may use, by the wall clock, its
-threads in the titles), and shows the time, the speedup over stage 1 and the error
-against stage 1's picture (the published pixel rule and PSNR) as each stage finishes.
-Then writes into build/demo/:
-montage.png (the pictures, labelled), steps.png (a heat map of the march steps per
-pixel) and speedup.png (a bar plot), and prints where they are.
+Builds what it needs, renders the scene with each existing stage and shows the time
+(the fastest of 2 to 5 runs, pinned to one core; a stage whose lesson is threads on every
+CPU the process may use, by the wall clock, its threads in the titles), the speedup over
+stage 1 and the error against stage 1's picture (the published pixel rule and PSNR) as
+each stage finishes. Then writes into build/demo/: montage.png (the pictures, labelled),
+steps.png (a heat map of the march steps per pixel) and speedup.png (a bar plot), and
+prints where they are.
 
 usage: python -m bench.demo [--scene FILE] [--width W] [--height H] [--stages "1 2"]
 """
@@ -24,6 +24,28 @@ from bench.common import Build, BuildError, rel
 
 OUT = common.ROOT / "build" / "demo"
 DEFAULT_SCENE = common.SCENES_DIR / "mixed_50.json"
+# Runs of each stage, the fastest counting: a shared machine makes one run of a fast stage
+# wander by a third. At least MIN_RUNS, more while a stage has taken under BUDGET_S.
+MIN_RUNS, MAX_RUNS, BUDGET_S = 2, 5, 1.5
+
+
+def time_stage(binary: Path, scene: Path, w: int, h: int, img: Path, stage: int
+               ) -> dict[str, Any]:
+    """The fastest of a few runs of one stage (the first writes the picture): its seconds,
+    the CPU time where the core was busy (the wall clock then counts other processes)."""
+    threaded = common.threaded_stage(stage)  # its lesson needs the other cores: not pinned
+    runs: list[dict[str, Any]] = []
+    while len(runs) < MAX_RUNS and (len(runs) < MIN_RUNS or
+                                    sum(r["seconds"] for r in runs) < BUDGET_S):
+        r = common.render(binary, scene, w, h, out=None if runs else img, pin=not threaded)
+        r["busy"] = (not threaded and r["cpu_seconds"] > 0
+                     and r["seconds"] > common.BUSY * r["cpu_seconds"])
+        r["counted"] = r["cpu_seconds"] if r["busy"] else r["seconds"]
+        runs.append(r)
+    best = min(runs, key=lambda r: r["counted"])
+    return {"stage": stage, "seconds": best["counted"], "wall_seconds": best["seconds"],
+            "busy": best["busy"], "runs": len(runs), "image": img,
+            "threads": int(best.get("threads", 1)), "nonfinite": runs[0]["nonfinite"]}
 
 
 def cores(rows: list[dict[str, Any]]) -> str:
@@ -37,7 +59,8 @@ def table(rows: list[dict[str, Any]], total: int, scene: Path, w: int, h: int):
     from rich.table import Table
     from bench.figures import stage_label
     busy = any(r.get("busy") for r in rows)
-    t = Table(title=f"{rel(scene)} at {w}x{h}, {cores(rows)}" + (
+    t = Table(title=f"{rel(scene)} at {w}x{h}, {cores(rows)}, fastest of {MIN_RUNS} to "
+              f"{MAX_RUNS} runs" + (
         " (* CPU time: the core was busy)" if busy else ""), min_width=78)
     for col in ("stage", "seconds", "speedup over stage 1", "over tol % vs stage 1",
                 "PSNR dB vs stage 1"):
@@ -140,16 +163,8 @@ def run(args: argparse.Namespace) -> int:
         for s in stages:
             progress.update(task, description=f"rendering stage {s}")
             img = OUT / f"stage{s}.ppm"
-            threaded = common.threaded_stage(s)  # its lesson needs the other cores
-            r = common.render(binaries[s], scene, w, h, out=img, pin=not threaded)
-            busy = (not threaded and r["cpu_seconds"] > 0
-                    and r["seconds"] > common.BUSY * r["cpu_seconds"])
-            # on a busy core the wall time counts other processes too: use the CPU time
-            row = {"stage": s, "seconds": r["cpu_seconds"] if busy else r["seconds"],
-                   "wall_seconds": r["seconds"], "busy": busy, "image": img,
-                   "threads": int(r.get("threads", 1)),
-                   "nonfinite": r["nonfinite"]}
-            row["speedup"] = (rows[0]["seconds"] if rows else r["seconds"]) / r["seconds"]
+            row = time_stage(binaries[s], scene, w, h, img, s)
+            row["speedup"] = (rows[0]["seconds"] if rows else row["seconds"]) / row["seconds"]
             if rows:
                 m = common.image_metrics(rows[0]["image"], img, with_flip=False)
                 row.update(pixels_over_tol_pct=m["pixels_over_tol_pct"], psnr_db=m["psnr_db"])

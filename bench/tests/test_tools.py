@@ -300,3 +300,31 @@ def test_ladder_rounds_alternate_the_builds(monkeypatch):
     assert calls[:3] == ["fast", "slow", "mid"]  # the first round
     assert calls.count("fast") == 5 and calls.count("mid") == 3 and calls.count("slow") == 2
     assert calls[3:6] == ["fast", "slow", "mid"]  # the second round: all three again
+
+
+def test_demo_counts_the_fastest_of_a_few_runs(monkeypatch, tmp_path):
+    from bench import demo
+    calls, times = [], iter([0.9, 0.5, 0.7, 0.6, 0.8, 0.4])
+
+    def render(binary, scene, w, h, out=None, pin=False):
+        calls.append((out, pin))
+        t = next(times)
+        return {"seconds": t, "cpu_seconds": t, "threads": 1, "nonfinite": 0}
+
+    monkeypatch.setattr(common, "render", render)
+    img = tmp_path / "s.ppm"
+    row = demo.time_stage(Path("r"), Path("s.json"), 8, 8, img, 7)
+    # 0.9 + 0.5 = 1.4 s is under the budget, 2.1 s is not: three runs, the fastest counts
+    assert row["runs"] == 3 and row["seconds"] == 0.5 and not row["busy"]
+    assert calls == [(img, True), (None, True), (None, True)]  # one picture, pinned
+    calls.clear()
+    row = demo.time_stage(Path("r"), Path("s.json"), 8, 8, img, 8)  # threads: not pinned
+    assert row["runs"] == 3 and row["seconds"] == 0.4 and calls[0] == (img, False)
+
+
+def test_demo_counts_cpu_time_where_the_core_was_busy(monkeypatch, tmp_path):
+    from bench import demo
+    monkeypatch.setattr(common, "render", lambda *a, **k: {
+        "seconds": 3.0, "cpu_seconds": 1.0, "threads": 1, "nonfinite": 0})
+    row = demo.time_stage(Path("r"), Path("s.json"), 8, 8, tmp_path / "s.ppm", 3)
+    assert row["busy"] and row["seconds"] == 1.0 and row["wall_seconds"] == 3.0
