@@ -120,10 +120,11 @@ def speedup_plot(rows: list[dict[str, Any]], path: Path, scene: Path, w: int, h:
     for bar, r in zip(bars, rows):
         ax.text(bar.get_x() + bar.get_width() / 2, bar.get_height(), f"{r['speedup']:.1f}x\n"
                 f"{r['seconds']:.2f} s", ha="center", va="bottom", fontsize=12)
-    ax.set_xticks(list(xs), [stage_label(r["stage"]).replace(" ", "\n", 1) for r in rows])
+    # a word a line: eight lessons side by side ("4 enclosing spheres") would overlap
+    ax.set_xticks(list(xs), [stage_label(r["stage"]).replace(" ", "\n") for r in rows])
     ax.set_ylabel("speedup over stage 1")
     ax.set_ylim(0, max(r["speedup"] for r in rows) * 1.25)
-    ax.set_title(f"Speedup of each stage, {rel(scene)} at {w}x{h}, {cores(rows)}")
+    ax.set_title(f"Speedup of each stage, {rel(scene)} at {w}x{h}\n{cores(rows)}")
     return _save(fig, path)
 
 
