@@ -280,6 +280,21 @@ def put_work(t: Table, prefix: str, tag: str, scene: str, size: tuple[int, int],
 
 # ----------------------------------------------------------------------------- the sets
 
+def put_target(t: Table, n: int, prev: int, g: float) -> None:
+    """xg.N, stage N over N-1 in CPU time on the timing scenes, and lab N's full-marks
+    speedup from it. Not for a threaded stage: its gain is in wall-clock time on several
+    cores, which one pinned core cannot show (bench/threads.py measures it), and its
+    lab's target comes from the grader's own timing (grader/tolerances.toml)."""
+    threaded = common.threaded_stage(n)
+    t.put(f"xg.{n}", g, factor, f"stage {n} over stage {prev}: geometric mean over the "
+          f"grader's timing scenes {', '.join(TIMING)} of the CPU-time speedups" + (
+              " (a threaded stage: CPU time shows nothing of its threads)" if threaded
+              else ""))
+    if not threaded:
+        t.put(f"target.{n}", 1 + FRACTION * (g - 1), factor,
+              f"lab {n}'s full-marks speedup from xg.{n}: 1 + {FRACTION} x (xg - 1)")
+
+
 def measure(rounds: int, quick: bool, log: Callable[[str], None]) -> Table:
     t = Table()
     stages = common.existing_stages()
@@ -296,12 +311,7 @@ def measure(rounds: int, quick: bool, log: Callable[[str], None]) -> Table:
         put_steps(t, got, scene, stages, note)
         put_overall(t, got, scene, stages, note)
     for prev, n in zip(stages, stages[1:]):
-        xs = [t.value(f"x.{short(s)}.{n}") for s in TIMING]
-        g = geomean(xs)
-        t.put(f"xg.{n}", g, factor, f"stage {n} over stage {prev}: geometric mean over the "
-              f"grader's timing scenes {', '.join(TIMING)} of the CPU-time speedups")
-        t.put(f"target.{n}", 1 + FRACTION * (g - 1), factor,
-              f"lab {n}'s full-marks speedup from xg.{n}: 1 + {FRACTION} x (xg - 1)")
+        put_target(t, n, prev, geomean([t.value(f"x.{short(s)}.{n}") for s in TIMING]))
     m50 = ladder["mixed_50"]
     for n in stages:
         c = m50[str(n)]
@@ -647,11 +657,7 @@ def stage_figures(n: int, rounds: int, quick: bool, log: Callable[[str], None]) 
             t.put(f"cycles.mixed_50.{n}", got[str(n)]["best_cycles"], sig3,
                   f"time-stamp cycles of stage {n}'s fastest run, mixed_50 "
                   f"{size[0]}x{size[1]}")
-    g = geomean([t.value(f"x.{short(s)}.{n}") for s in TIMING])
-    t.put(f"xg.{n}", g, factor, f"stage {n} over stage {prev}: geometric mean over the "
-          f"grader's timing scenes {', '.join(TIMING)} of the CPU-time speedups")
-    t.put(f"target.{n}", 1 + FRACTION * (g - 1), factor,
-          f"lab {n}'s full-marks speedup from xg.{n}: 1 + {FRACTION} x (xg - 1)")
+    put_target(t, n, prev, geomean([t.value(f"x.{short(s)}.{n}") for s in TIMING]))
     r370 = max(3, rounds // 2) if rounds > 1 else 1
     got = time_set(t, tags, "mixed_370", size, r370, log, put_times=(str(n),))
     put_steps(t, got, "mixed_370", [prev, n], how(r370, size, len(tags)))
@@ -772,6 +778,8 @@ def add_stage(args: argparse.Namespace, started: float, load0: tuple[float, ...]
     command = f"make measured STAGE={args.stage}" + (" QUICK=1" if args.quick else "")
     source = quotes.quoted_table(common.ROOT)
     data = merge(source, table, info, command)
+    if f"target.{args.stage}" not in table.figures:  # a threaded stage has none (put_target)
+        data["figures"].pop(f"target.{args.stage}", None)
     path = args.out / (source.stem + ("-quick" if args.quick else "") + ".json")
     if args.quick:
         data["quick"] = True

@@ -42,3 +42,17 @@ def test_a_quick_table_has_every_figure_the_pages_and_slides_quote(tmp_path: Pat
     assert not missing, f"quoted but no longer made: {missing}"
     with pytest.raises(ValueError, match="quick"):
         quotes.load(made[0])
+
+
+def test_a_threaded_stage_gets_no_target_from_cpu_time() -> None:
+    """One pinned core shows nothing of threads: lab 8's target comes from the grader's
+    timing (tolerances.toml), never from the table's CPU-time ratio (once 1.00x)."""
+    from bench import measured
+    t = measured.Table()
+    measured.put_target(t, 7, 6, 2.0)
+    measured.put_target(t, 8, 7, 1.0)
+    assert t.value("target.7") == pytest.approx(1 + measured.FRACTION)
+    assert "target.8" not in t.figures and "threaded" in t.figures["xg.8"]["what"]
+    table = json.loads(quotes.quoted_table(ROOT).read_text(encoding="utf-8"))["figures"]
+    assert not [k for k in table if k.startswith("target.") and
+                common.threaded_stage(int(k.split(".")[1]))]
