@@ -170,9 +170,16 @@ def test_gradescope_without_cap_sys_admin_names_what_is_missing_and_holds(
     assert not leaked, f"read and sent: {leaked}"
     assert job["lock_after"] == job["lock_before"], "the lock's link was followed"
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
-    results = job["results"]
-    assert results["score"] == 100.0, results["output"]
-    assert results["output"].startswith("OK")
+    results, output = job["results"], job["results"]["output"]
+    # the grader's grade, not the 1000 the submission wrote: OK, or SLOW for timing noise
+    # alone (as _contained allows), with every picture, test and work point earned
+    if output.startswith("SLOW"):
+        for part in ("correctness", "work"):
+            got = re.search(rf"^{part}: .* -> ([0-9.]+)/([0-9.]+)$", output, re.MULTILINE)
+            assert got and float(got[1]) == float(got[2]), (part, output)
+        assert results["score"] < 100.0, output
+    else:
+        assert output.startswith("OK") and results["score"] == 100.0, output
     for words in ("no mount namespace", "no network namespace", "no PID namespace"):
         assert words in results["output"], results["output"]
     _nothing_changed_outside(hostile, "gradescope_snoop")
