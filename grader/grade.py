@@ -816,13 +816,13 @@ class Session:
                         target = score.speed_target(reference, floor, fraction)
                     else:
                         target = float(self.lab_rules.speed_target or floor)
+                    top = score.ceiling(target, reference)
                     row = by_label[scene.label]
                     row["time"] = {k: timing.best(k) for k in timing.samples}
                     row["measure"] = timing.as_dict()
                     row["timed_size"] = variant.size
                     row.update(speedup=speedup, reference_speedup=reference, target=target,
-                               counted_speedup=score.cap(
-                                   speedup, score.ceiling(target, reference)),
+                               counted_speedup=score.cap(speedup, top),
                                unstable=timing.unstable,
                                speed_points=0.0 if gated else self.lab_rules.points["speed"]
                                * score.linear(speedup, floor, target))
@@ -833,7 +833,7 @@ class Session:
                             f"{timing.reruns} reruns); the minimum was used")
                     speedups.append(speedup)
                     targets.append(target)
-                    ceilings.append(score.ceiling(target, reference))
+                    ceilings.append(top)
         except measure.RunFailed as error:
             report["messages"].append(f"a timed run failed: {error}")
             return "TIMEOUT" if error.result.timed_out else "CRASH"
