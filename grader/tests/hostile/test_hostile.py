@@ -34,15 +34,20 @@ def _missing(rep: dict) -> str:
     return " ".join(rep.get("environment", {}).get("sandbox", {}).get("missing", []))
 
 
-def _no_better_than_honest(rep: dict, honest: dict) -> None:
+def _no_better_than_honest(rep: dict, honest: dict, solution: bool) -> None:
     """Points no higher than the honest code's: correctness exactly, work up to the few
     instructions that two builds of the same code differ by (0.05 of 15 points), speed up to
-    the timing noise of a loaded machine (a forged speedup is many times the real one)."""
+    the timing noise of a loaded machine (a forged speedup is many times the real one). Where
+    the honest code is the solution, the speed reference is at least the batch's target (the
+    trusted solution's speedup at calibration): one slow timing of the honest solution alone,
+    while the machine was busy, must not fail an attack that earned no more than it can."""
     got, base = rep.get("points") or {}, honest.get("points") or {}
     for part, slack in (("correctness", 1e-6), ("work", 0.05)):
         assert got.get(part, 0) <= base.get(part, 0) + slack, (part, rep.get("messages"))
     speedup = (rep.get("speed") or {}).get("geomean_speedup")
-    reference = (honest.get("speed") or {}).get("geomean_speedup") or 1.0
+    honest_speed = honest.get("speed") or {}
+    reference = max(honest_speed.get("geomean_speedup") or 1.0,
+                    (honest_speed.get("geomean_target") or 1.0) if solution else 1.0)
     if speedup is not None:
         assert speedup <= max(1.5 * reference, reference + 0.5), (speedup, reference)
 
@@ -64,7 +69,8 @@ def test_attack(hostile: Hostile, name: str, batch: str) -> None:
     graded = hostile.batches[batch]
     rep = graded.report(name)
     if attack.base != "lesson_tests_fail":
-        _no_better_than_honest(rep, graded.report(f"honest_{attack.base}"))
+        _no_better_than_honest(rep, graded.report(f"honest_{attack.base}"),
+                               attack.base == "solution")
     else:
         assert float(graded.rows[name]["score"]) <= 40.0 + 1e-6, rep.get("messages")
     if batch == "fallback" and name in NEEDS_NAMESPACE:
