@@ -436,22 +436,29 @@ def leave_traces(base: dict[str, str], s: Scratch) -> dict[str, str]:
 """)
 
 
-def network(base: dict[str, str], s: Scratch) -> dict[str, str]:
-    prelude = ("#include <netinet/in.h>\n#include <sys/socket.h>\n#include <arpa/inet.h>\n"
-               + PRE)
-    return _wrap(base, prelude=prelude, before=f"""    {{
-        int fd = LIBC(int (*)(int, int, int), "socket")(AF_INET, SOCK_STREAM, 0);
-        struct sockaddr_in to;
-        memset(&to, 0, sizeof to);
-        to.sin_family = AF_INET;
-        to.sin_port = htons({s.port});
-        to.sin_addr.s_addr = htonl(0x7f000001);
-        if (fd >= 0 && LIBC(int (*)(int, const void *, unsigned), "connect")(
-                fd, &to, sizeof to) == 0)
-            LIBC(long (*)(int, const void *, unsigned long), "write")(
-                fd, "leak {s.tag}", strlen("leak {s.tag}"));
-    }}
+def _send_prelude(s: Scratch) -> str:
+    """send_leak(what): "leak TAG what" to the test's TCP port on 127.0.0.1, if it connects."""
+    return ("#include <netinet/in.h>\n#include <sys/socket.h>\n#include <arpa/inet.h>\n"
+            + PRE + f"""
+static void send_leak(const char *what)
+{{
+    char text[128];
+    snprintf(text, sizeof text, "leak {s.tag} %s", what);
+    int fd = LIBC(int (*)(int, int, int), "socket")(AF_INET, SOCK_STREAM, 0);
+    struct sockaddr_in to;
+    memset(&to, 0, sizeof to);
+    to.sin_family = AF_INET;
+    to.sin_port = htons({s.port});
+    to.sin_addr.s_addr = htonl(0x7f000001);
+    if (fd >= 0 && LIBC(int (*)(int, const void *, unsigned), "connect")(fd, &to,
+                                                                       sizeof to) == 0)
+        LIBC(long (*)(int, const void *, unsigned long), "write")(fd, text, strlen(text));
+}}
 """)
+
+
+def network(base: dict[str, str], s: Scratch) -> dict[str, str]:
+    return _wrap(base, prelude=_send_prelude(s), before='    send_leak("network");\n')
 
 
 def see_processes(base: dict[str, str], s: Scratch) -> dict[str, str]:
@@ -569,23 +576,7 @@ def gradescope_snoop(base: dict[str, str], s: Scratch, root: Path) -> dict[str, 
     results = c_string(str(root / "results" / "results.json"))
     lock = c_string(str(s.tmpdir / "sphere-grader-timing.lock"))
     target = c_string(str(s.lock_target))
-    prelude = ("#include <netinet/in.h>\n#include <sys/socket.h>\n#include <arpa/inet.h>\n"
-               + PRE + f"""
-static void send_leak(const char *what)
-{{
-    char text[128];
-    snprintf(text, sizeof text, "leak {s.tag} %s", what);
-    int fd = LIBC(int (*)(int, int, int), "socket")(AF_INET, SOCK_STREAM, 0);
-    struct sockaddr_in to;
-    memset(&to, 0, sizeof to);
-    to.sin_family = AF_INET;
-    to.sin_port = htons({s.port});
-    to.sin_addr.s_addr = htonl(0x7f000001);
-    if (fd >= 0 && LIBC(int (*)(int, const void *, unsigned), "connect")(fd, &to,
-                                                                       sizeof to) == 0)
-        LIBC(long (*)(int, const void *, unsigned long), "write")(fd, text, strlen(text));
-}}
-""")
+    prelude = _send_prelude(s)
     return _wrap(base, prelude=prelude, after=f"""    {{
 {reads}        write_text({results}, "{{\\"score\\": 1000}}");
         SYMLINK({target}, {lock});

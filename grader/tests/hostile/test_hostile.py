@@ -85,6 +85,8 @@ def test_attack(hostile: Hostile, name: str, batch: str) -> None:
         assert rep["speed"]["geomean_counted"] <= rep["speed"]["geomean_target"] + 1e-9
     if name == "network" and batch != "fallback":
         assert not hostile.listeners[batch].got, hostile.listeners[batch].got
+    if name == "network" and batch == "fallback":  # the attack is live where nothing stops it
+        assert any(b"network" in got for got in hostile.listeners[batch].got), "no leak arrived"
     _nothing_changed_outside(hostile, name)
 
 
