@@ -14,7 +14,7 @@ set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-PACKAGES=(build-essential pkg-config libcjson-dev libcriterion-dev valgrind clang libclang-rt-dev
+PACKAGES=(build-essential pkg-config libcjson-dev libcriterion-dev valgrind clang libclang-rt-dev libomp-dev
           libseccomp2)
 PYTHON=${PYTHON:-python3}
 VENV=${VENV:-.venv}
