@@ -89,3 +89,22 @@ def test_make_help_lists_every_target_the_readmes_name() -> None:
     named = goals(readme, r"`make ([a-z][a-z0-9-]*)")
     named |= {"demo", "bench", "batch", "slides", "stress", "check", "valgrind", "fuzz"}
     assert named <= listed, sorted(named - listed)
+
+
+def test_every_stage_builds_with_clang_as_the_stress_matrix_and_fuzzing_do(
+        tmp_path: Path) -> None:
+    """`make stress` (bench/matrix.py) and `make fuzz` build the stages with clang, which
+    `make deps` installs with its OpenMP runtime: a threaded stage must build and run with it
+    too (without libomp-dev it stops at omp.h)."""
+    from bench import common
+    assert shutil.which("clang"), "no clang: make deps installs it"
+    for n in common.existing_stages():
+        run = make(f"solution{n}", "CC=clang", f"BUILD={tmp_path}")
+        assert run.returncode == 0, f"stage {n} with clang: {lines(run)[-3:]}"
+    threaded = [n for n in common.existing_stages() if common.threaded_stage(n)]
+    for n in threaded:
+        out = subprocess.run([str(tmp_path / f"solution{n}" / "render"),
+                              str(REPO / "scenes" / "mixed_10.json"), "-W", "64", "-H", "36",
+                              "--threads", "2", "-o", str(tmp_path / f"{n}.ppm")],
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0 and '"threads": 2' in out.stdout, out.stderr
