@@ -147,6 +147,11 @@ class Session:
             rounds=settings.rounds or t.rounds, reruns=t.reruns if settings.reruns is None
             else settings.reruns, clock=settings.clock or self.lab_rules.clock or t.clock,
             max_spread=t.max_spread if settings.max_spread is None else settings.max_spread)
+        # On the wall clock a threaded build's gain depends on how free the other cores are
+        # at that moment, which a calibration at a batch's start cannot know (the reference
+        # itself, graded in a batch, fell short of such a target): the reference is timed in
+        # the same rounds as every submission, as `make grade` always does.
+        self.joint = joint or self.timing_rules.clock == "wall"
         lim = rules.limits
         run_s = settings.run_s or lim.run_s
         # A render never starts a process (the sandbox's process policy); threads only in a

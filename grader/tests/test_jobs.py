@@ -110,3 +110,29 @@ def test_a_threaded_lab_is_timed_on_wall_time_with_threads_and_its_cores(
     finally:
         threaded.close()
         plain.close()
+
+
+def test_a_batch_times_the_reference_beside_each_submission_on_the_wall_clock(
+        tmp_path: Path) -> None:
+    """A batch sets CPU-time targets once, from its calibration; on the wall clock a threaded
+    build's gain depends on the moment, so the reference runs in each submission's rounds."""
+    from grader.config import Layout
+    from grader.grade import Session, Settings
+    from grader.sandbox import Identity, Sandbox
+
+    text = (REPO / "grader" / "tolerances.toml").read_text()
+    path = tmp_path / "tolerances.toml"
+    path.write_text(text + '\n[labs.9]\nlesson = "threads"\nclock = "wall"\nthreads = 2\n')
+    rules = load_rules(path)
+    box = Sandbox(Identity("x", os.getuid(), os.getgid(), False), tmp_path)
+    sessions = {(lab, clock): Session(Layout(REPO), rules, lab, Settings(clock=clock), box,
+                                      joint=False)
+                for lab, clock in ((9, None), (3, None), (3, "wall"), (9, "cpu"))}
+    sessions[3, "single"] = Session(Layout(REPO), rules, 3, Settings(), box)  # make grade
+    try:
+        assert sessions[9, None].joint and sessions[3, "wall"].joint
+        assert not sessions[3, None].joint and not sessions[9, "cpu"].joint
+        assert sessions[3, "single"].joint, "make grade times the reference beside, always"
+    finally:
+        for session in sessions.values():
+            session.close()
