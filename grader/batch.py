@@ -9,7 +9,8 @@ everything that decides the grade: the submission's files, tolerances.toml, the 
 hidden spec, the harness, the grader's code, the trusted builds, the settings). Text cells
 that a spreadsheet would read as a formula are prefixed with '. Beside it:
 OUT/submissions/NAME/report.json (and diff images), OUT/calibration.json (the reference
-solution's measured speedups, measured once per batch and reused on resume),
+solution's measured speedups, measured once per batch and reused on resume; on the wall clock
+a record only, as the reference is timed beside each submission),
 OUT/environment.json, OUT/summary.json and OUT/speedups.png (a histogram).
 
 Submissions are graded `jobs` at a time (default: the CPUs less one), each job a process of
