@@ -7,9 +7,13 @@
 #                        has tests, $(BUILD)/NAME-count/test_labN (counting build);
 #                        LAB_TESTS=no leaves out the latter
 #   make test            everything: deps, every stage and lab, unit tests, the fuzz
-#                        regression corpus (make fuzz-replay, mk/fuzz.mk), pytest
+#                        regression corpus (make fuzz-replay, mk/fuzz.mk), make check,
+#                        make valgrind, pytest
 #   make check           sanitizer builds (DEBUG=1) of every solution: unit tests, renders
-#                        (one on 3 threads: stage 8's threads under the sanitizers)
+#                        (one on 3 threads: stage 8's threads under the sanitizers), then
+#                        make check-threads
+#   make check-threads   ThreadSanitizer builds (clang) of the threaded stages: renders on
+#                        2, 3 and 8 threads, where a data race fails the check
 #   make valgrind        memcheck of $(BUILD)/solution1/render, good and bad input, and of
 #                        the last stage this machine runs on a good render
 #
@@ -132,6 +136,8 @@ test: deps
 		$(if $(filter 1,$(RUN_LABS)),expect-fail-lab1); do \
 	  $(MAKE) --no-print-directory $$t LAB_TESTS=no; done
 	$(MAKE) --no-print-directory fuzz-replay
+	$(MAKE) --no-print-directory check
+	$(MAKE) --no-print-directory valgrind
 	BUILD=$(BUILD) $(VENV)/bin/python -m pytest -rs $(PYTEST_ARGS)
 
 # ---- make check: sanitizers ----
@@ -174,10 +180,37 @@ check: $(BAD_SCENE)
 	  $(call expect_status,2,$$r $(CHECK_SCENE) -W 12abc); \
 	  echo "check: solution$$n: renders of $(CHECK_SCENE) and 4 bad runs are clean"; \
 	done
+	@$(MAKE) --no-print-directory check-threads DEBUG=
 else
 check:
 	@$(MAKE) --no-print-directory check DEBUG=1
 endif
+
+# ---- make check-threads: ThreadSanitizer on the threaded stages ----
+
+# Built with clang and its OpenMP runtime, whose Archer tool tells ThreadSanitizer about
+# OpenMP's own barriers and locks (GCC's libgomp cannot: each of them would read as a race).
+# The runtime itself is not instrumented, hence ignore_noninstrumented_modules. A report
+# exits with 86, as in make check.
+TSAN_CC ?= clang
+TSAN_BUILD := $(BUILD)/tsan
+THREADED_STAGES := $(foreach n,$(RUN_SOLUTIONS),$(if $(findstring -fopenmp,$(STAGE_CFLAGS_$(n))),$(n)))
+TSAN_ENV := TSAN_OPTIONS=ignore_noninstrumented_modules=1:halt_on_error=1:exitcode=86
+TSAN_SCENES := $(CHECK_SCENE) scenes/mixed_50.json
+
+.PHONY: check-threads
+check-threads:
+	@mkdir -p $(BUILD)/check
+	$(MAKE) --no-print-directory $(foreach n,$(THREADED_STAGES),solution$(n)) \
+		CC=$(TSAN_CC) OPT='-O1 -g -fsanitize=thread' BUILD=$(TSAN_BUILD) DEBUG= COUNT= \
+		PRECISION=
+	@set -e; export $(TSAN_ENV); \
+	for n in $(THREADED_STAGES); do r=$(TSAN_BUILD)/solution$$n/render; \
+	  for scene in $(TSAN_SCENES); do for t in 2 3 8; do \
+	    $(call expect_status,0,$$r $$scene -W 67 -H 37 --threads $$t \
+	      -o $(BUILD)/check/tsan.ppm >/dev/null); done; done; \
+	  echo "check-threads: solution$$n: ThreadSanitizer finds no race on 2, 3 and 8" \
+	    "threads ($(TSAN_SCENES))"; done
 
 # ---- make valgrind ----
 

@@ -87,7 +87,8 @@ def test_make_help_lists_every_target_the_readmes_name() -> None:
     listed = goals(run.stdout, r"make ([a-zA-Z][a-zA-Z0-9-]*)")
     readme = (REPO / "README.md").read_text(encoding="utf-8").split("## Layout")[0]
     named = goals(readme, r"`make ([a-z][a-z0-9-]*)")
-    named |= {"demo", "bench", "batch", "slides", "stress", "check", "valgrind", "fuzz"}
+    named |= {"demo", "bench", "batch", "slides", "stress", "check", "check-threads",
+              "valgrind", "fuzz"}
     assert named <= listed, sorted(named - listed)
 
 
