@@ -12,8 +12,10 @@
 #   make check           sanitizer builds (DEBUG=1) of every solution: unit tests, renders
 #                        (one on 3 threads: stage 8's threads under the sanitizers), then
 #                        make check-threads
-#   make check-threads   ThreadSanitizer builds (clang) of the threaded stages: renders on
-#                        2, 3 and 8 threads, where a data race fails the check
+#   make check-threads [TSAN_TARGETS=lab8]
+#                        ThreadSanitizer builds (clang) of the threaded stages (in a
+#                        handout, the threaded labs): renders on 2, 3 and 8 threads, where
+#                        a data race fails the check
 #   make valgrind        memcheck of $(BUILD)/solution1/render, good and bad input, and of
 #                        the last stage this machine runs on a good render
 #
@@ -194,22 +196,30 @@ endif
 # exits with 86, as in make check.
 TSAN_CC ?= clang
 TSAN_BUILD := $(BUILD)/tsan
-THREADED_STAGES := $(foreach n,$(RUN_SOLUTIONS),$(if $(findstring -fopenmp,$(STAGE_CFLAGS_$(n))),$(n)))
+threaded = $(foreach n,$(1),$(if $(findstring -fopenmp,$(STAGE_CFLAGS_$(n))),$(n)))
+THREADED_STAGES := $(call threaded,$(RUN_SOLUTIONS))
 TSAN_ENV := TSAN_OPTIONS=ignore_noninstrumented_modules=1:halt_on_error=1:exitcode=86
 TSAN_SCENES := $(CHECK_SCENE) scenes/mixed_50.json
 
+# TSAN_TARGETS: the builds to check (a student's: make check-threads TSAN_TARGETS=lab8);
+# by default the threaded solutions, or in a handout, which has none, the threaded labs.
+THREADED_LABS := $(call threaded,$(RUN_LABS))
+TSAN_TARGETS ?= $(or $(foreach n,$(THREADED_STAGES),solution$(n)),\
+	$(foreach n,$(THREADED_LABS),lab$(n)))
+
 .PHONY: check-threads
 check-threads:
+	@$(if $(strip $(TSAN_TARGETS)),,echo "check-threads: no threaded stage here"; exit 1)
 	@mkdir -p $(BUILD)/check
-	$(MAKE) --no-print-directory $(foreach n,$(THREADED_STAGES),solution$(n)) \
+	$(MAKE) --no-print-directory $(TSAN_TARGETS) \
 		CC=$(TSAN_CC) OPT='-O1 -g -fsanitize=thread' BUILD=$(TSAN_BUILD) DEBUG= COUNT= \
 		PRECISION=
 	@set -e; export $(TSAN_ENV); \
-	for n in $(THREADED_STAGES); do r=$(TSAN_BUILD)/solution$$n/render; \
+	for name in $(TSAN_TARGETS); do r=$(TSAN_BUILD)/$$name/render; \
 	  for scene in $(TSAN_SCENES); do for t in 2 3 8; do \
 	    $(call expect_status,0,$$r $$scene -W 67 -H 37 --threads $$t \
 	      -o $(BUILD)/check/tsan.ppm >/dev/null); done; done; \
-	  echo "check-threads: solution$$n: ThreadSanitizer finds no race on 2, 3 and 8" \
+	  echo "check-threads: $$name: ThreadSanitizer finds no race on 2, 3 and 8" \
 	    "threads ($(TSAN_SCENES))"; done
 
 # ---- make valgrind ----
