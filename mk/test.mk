@@ -208,8 +208,13 @@ TSAN_TARGETS ?= $(or $(foreach n,$(THREADED_STAGES),solution$(n)),\
 	$(foreach n,$(THREADED_LABS),lab$(n)))
 
 .PHONY: check-threads
+ifeq ($(strip $(TSAN_TARGETS)),)
+# none to run: a CPU without AVX2 skips them, as make check does; none at all is an error
 check-threads:
-	@$(if $(strip $(TSAN_TARGETS)),,echo "check-threads: no threaded stage here"; exit 1)
+	@$(if $(strip $(call threaded,$(SOLUTION_STAGES) $(LAB_STAGES))),\
+	  echo "check-threads: $(SKIP_NOTE)",echo "check-threads: no threaded stage here"; exit 1)
+else
+check-threads:
 	@mkdir -p $(BUILD)/check
 	$(MAKE) --no-print-directory $(TSAN_TARGETS) \
 		CC=$(TSAN_CC) OPT='-O1 -g -fsanitize=thread' BUILD=$(TSAN_BUILD) DEBUG= COUNT= \
@@ -221,6 +226,7 @@ check-threads:
 	      -o $(BUILD)/check/tsan.ppm >/dev/null); done; done; \
 	  echo "check-threads: $$name: ThreadSanitizer finds no race on 2, 3 and 8" \
 	    "threads ($(TSAN_SCENES))"; done
+endif
 
 # ---- make valgrind ----
 

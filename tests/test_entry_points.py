@@ -102,7 +102,9 @@ def test_every_stage_builds_with_clang_as_the_stress_matrix_and_fuzzing_do(
     for n in common.existing_stages():
         run = make(f"solution{n}", "CC=clang", f"BUILD={tmp_path}")
         assert run.returncode == 0, f"stage {n} with clang: {lines(run)[-3:]}"
-    threaded = [n for n in common.existing_stages() if common.threaded_stage(n)]
+    avx2 = "avx2" in Path("/proc/cpuinfo").read_text()  # builds need none, runs do
+    threaded = [n for n in common.existing_stages() if common.threaded_stage(n) and (
+        avx2 or "-mavx2" not in common.stage_cflags(n))]
     for n in threaded:
         out = subprocess.run([str(tmp_path / f"solution{n}" / "render"),
                               str(REPO / "scenes" / "mixed_10.json"), "-W", "64", "-H", "36",
