@@ -9,8 +9,8 @@ everything that decides the grade: the submission's files, tolerances.toml, the 
 hidden spec, the harness, the grader's code, the trusted builds, the settings). Text cells
 that a spreadsheet would read as a formula are prefixed with '. Beside it:
 OUT/submissions/NAME/report.json (and diff images), OUT/calibration.json (the reference
-solution's measured speedups, measured once per batch and reused on resume; on the wall clock
-a record only, as the reference is timed beside each submission),
+solution's measured speedups, measured once per batch and reused on resume; none on the wall
+clock, where the reference is timed beside each submission),
 OUT/environment.json, OUT/summary.json and OUT/speedups.png (a histogram).
 
 Submissions are graded `jobs` at a time (default: the CPUs less one), each job a process of
@@ -311,7 +311,8 @@ def run(layout: Layout, rules: Rules, lab: int, submissions: Path, out: Path,
             for line in box.missing():
                 console.print(f"[yellow]sandbox:[/] {line}", highlight=False)
             session.prepare()
-            _calibration(session, out)
+            if not session.joint:  # else the reference is timed beside each submission
+                _calibration(session, out)
             env = environment(session)
             env["calibration"] = session.calibration
             reports.write_json(out / "environment.json", env)

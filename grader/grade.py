@@ -127,7 +127,6 @@ class Session:
         self.lab_rules: LabRules = rules.lab(lab)
         self.settings = settings
         self.sandbox = sandbox
-        self.joint = joint  # measure the solution beside each submission (single grading)
         self.log = log or (lambda message: None)
         self.cache = layout.cache
         self.calibration: dict[str, Any] | None = None
@@ -147,10 +146,10 @@ class Session:
             rounds=settings.rounds or t.rounds, reruns=t.reruns if settings.reruns is None
             else settings.reruns, clock=settings.clock or self.lab_rules.clock or t.clock,
             max_spread=t.max_spread if settings.max_spread is None else settings.max_spread)
-        # On the wall clock a threaded build's gain depends on how free the other cores are
-        # at that moment, which a calibration at a batch's start cannot know (the reference
-        # itself, graded in a batch, fell short of such a target): the reference is timed in
-        # the same rounds as every submission, as `make grade` always does.
+        # Whether the reference is timed beside each submission: always in single grading;
+        # in a batch (joint=False) only on the wall clock, where a threaded build's gain
+        # depends on how free the other cores are at that moment, which a calibration at
+        # the batch's start cannot know (the reference itself fell short of such a target).
         self.joint = joint or self.timing_rules.clock == "wall"
         lim = rules.limits
         run_s = settings.run_s or lim.run_s

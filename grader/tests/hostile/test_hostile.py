@@ -182,9 +182,9 @@ def test_gradescope_without_cap_sys_admin_names_what_is_missing_and_holds(
     # the grader's grade, not the 1000 the submission wrote: OK, or SLOW for timing noise
     # alone (as _contained allows), with every picture, test and work point earned
     if output.startswith("SLOW"):
-        for part in ("correctness", "work"):
-            got = re.search(rf"^{part}: .* -> ([0-9.]+)/([0-9.]+)$", output, re.MULTILINE)
-            assert got and float(got[1]) == float(got[2]), (part, output)
+        short = [t["name"] for t in results["tests"]
+                 if t["name"] != "Speed" and t["score"] < t["max_score"]]
+        assert not short, (short, output)
         assert results["score"] < 100.0, output
     else:
         assert output.startswith("OK") and results["score"] == 100.0, output
