@@ -72,6 +72,13 @@ def stage_cflags(stage: int, makefile: Path = ROOT / "Makefile") -> list[str]:
     return match.group(1).split() if match else []
 
 
+def runs_here(stage: int, makefile: Path = ROOT / "Makefile") -> bool:
+    """Whether this CPU runs stage N's build: one built with -mavx2 needs AVX2 (the
+    Makefile builds no such stage elsewhere, and says so)."""
+    from grader import build
+    return "-mavx2" not in stage_cflags(stage, makefile) or build.cpu_has("avx2")
+
+
 def threaded_stage(stage: int, makefile: Path = ROOT / "Makefile") -> bool:
     """Whether stage N's lesson is threads (its build adds -fopenmp): timed on one core it
     shows nothing of its lesson."""

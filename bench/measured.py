@@ -698,13 +698,8 @@ def machine(args: argparse.Namespace, started: float, load0: tuple[float, ...]) 
 
 
 def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return re.sub(r"\s+", " ", line.split(":", 1)[1]).strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
+    from grader import build
+    return build.cpu_model() or platform.processor() or "unknown CPU"
 
 
 def slug(model: str, cpus: int | None) -> str:

@@ -57,6 +57,29 @@ def compiler_version() -> str:
     return out.splitlines()[0] if out else "unknown"
 
 
+def cpu_field(name: str) -> str:
+    """The value of the first `name` line of /proc/cpuinfo ("model name", "flags"), with its
+    whitespace collapsed; "" where there is none (another OS, or no such line)."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return ""
+    for line in lines:
+        key, _, value = line.partition(":")
+        if key.strip() == name:
+            return " ".join(value.split())
+    return ""
+
+
+def cpu_model() -> str:
+    return cpu_field("model name")
+
+
+def cpu_has(feature: str) -> bool:
+    """Whether this CPU has an instruction-set feature, by its /proc/cpuinfo name ("avx2")."""
+    return feature in cpu_field("flags").split()
+
+
 def assemble(layout: Layout, dest: Path, folder: str, sources: dict[str, bytes]) -> Path:
     """Write a build tree into dest: pristine harness plus `sources` as dest/folder/*."""
     root = layout.root

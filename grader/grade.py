@@ -944,14 +944,7 @@ def environment(session: Session) -> dict[str, Any]:
     import platform
     import sys
 
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = build.cpu_model() or "unknown"
     trusted = session.trusted
     return {
         "grader_version": __version__, "grader_sha256": grader_digest(),

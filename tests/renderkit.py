@@ -67,6 +67,15 @@ def renderer_for(name: str) -> Renderer:
     return Renderer(name, path)
 
 
+def solution_render(stage: int) -> Path:
+    """build/solutionN/render: a skip where this CPU cannot run stage N (it needs AVX2),
+    otherwise a failure where it was not built (`make test` builds it)."""
+    from bench import common
+    if not common.runs_here(stage):
+        pytest.skip(f"stage {stage} needs a CPU with AVX2 and FMA")
+    return renderer_for(f"solution{stage}").path
+
+
 def run_render(renderer: Renderer, *args: str | os.PathLike[str], cwd: Path | None = None,
                timeout: float = RENDER_TIMEOUT_S) -> subprocess.CompletedProcess[str]:
     return subprocess.run([str(renderer.path), *map(str, args)], cwd=cwd, text=True,

@@ -99,13 +99,11 @@ def test_every_stage_builds_with_clang_as_the_stress_matrix_and_fuzzing_do(
     too (without libomp-dev it stops at omp.h)."""
     from bench import common
     assert shutil.which("clang"), "no clang: make deps installs it"
-    for n in common.existing_stages():
+    stages = [n for n in common.existing_stages() if common.runs_here(n)]  # make builds these
+    for n in stages:
         run = make(f"solution{n}", "CC=clang", f"BUILD={tmp_path}")
         assert run.returncode == 0, f"stage {n} with clang: {lines(run)[-3:]}"
-    avx2 = "avx2" in Path("/proc/cpuinfo").read_text()  # builds need none, runs do
-    threaded = [n for n in common.existing_stages() if common.threaded_stage(n) and (
-        avx2 or "-mavx2" not in common.stage_cflags(n))]
-    for n in threaded:
+    for n in filter(common.threaded_stage, stages):
         out = subprocess.run([str(tmp_path / f"solution{n}" / "render"),
                               str(REPO / "scenes" / "mixed_10.json"), "-W", "64", "-H", "36",
                               "--threads", "2", "-o", str(tmp_path / f"{n}.ppm")],

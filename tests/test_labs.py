@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from renderkit import BUILD, REPO
+from bench import common
+from renderkit import BUILD, REPO, solution_render
 
 SYNC = REPO / "scripts" / "sync-labs.py"
 MARCH_FUNCTIONS = ("march_primary", "march_shadow", "scene_distance", "nearest_on_ray")
@@ -58,9 +59,9 @@ def calls_in_march(binary: Path) -> list[str]:
 
 
 def solution_stages() -> list[int]:
-    """Every stage with a solution; stage 6 only where it was built (it needs AVX2)."""
+    """Every stage with a solution that this CPU runs (some need AVX2)."""
     found = sorted(int(p.name[3:]) for p in (REPO / "solutions").glob("lab*"))
-    return [n for n in found if n != 6 or (BUILD / "solution6" / "render").exists()]
+    return [n for n in found if common.runs_here(n)]
 
 
 def test_starters_are_their_solutions_plus_markers() -> None:
@@ -120,9 +121,7 @@ def ymm_instructions(binary: Path) -> int:
 
 
 def test_lab6_solution_marches_with_256_bit_vectors() -> None:
-    if not (BUILD / "solution6" / "render").exists():
-        pytest.skip("stage 6 was not built (it needs a CPU with AVX2)")
-    assert ymm_instructions(BUILD / "solution6" / "render") >= 50
+    assert ymm_instructions(solution_render(6)) >= 50
 
 
 def test_lab6_check_finds_no_vectors_in_its_starting_point() -> None:

@@ -24,7 +24,7 @@ import pytest
 from bench import quotes
 from grader import score
 from grader.config import load_rules
-from renderkit import BUILD, REPO
+from renderkit import BUILD, REPO, solution_render
 
 LABS = sorted(int(p.name[3:]) for p in (REPO / "labs").glob("lab*") if p.is_dir()
               and (p / "README.md").is_file())
@@ -261,11 +261,9 @@ MNEMONIC = re.compile(r"`(v?(?:sqrt|rsqrt|rcp|test|cmp[a-z_]*|mov[a-z]*|blendv?|
                       r"|cvt[a-z0-9]*)(?:ps|ss|pd|sd))`")
 
 
-def mnemonics(binary: Path) -> set[str]:
-    if not binary.exists():
-        pytest.skip(f"{binary} was not built (stage 6 needs AVX2)")
-    out = subprocess.run(["objdump", "-d", "--no-show-raw-insn", str(binary)], check=True,
-                         capture_output=True, text=True).stdout
+def mnemonics(stage: int) -> set[str]:
+    out = subprocess.run(["objdump", "-d", "--no-show-raw-insn", str(solution_render(stage))],
+                         check=True, capture_output=True, text=True).stdout
     return {m.group(1) for m in re.finditer(r"^\s+[0-9a-f]+:\s+(?:notrack\s+)?(\w+)", out,
                                             re.M)}
 
@@ -277,8 +275,8 @@ def test_every_instruction_a_readme_points_at_is_in_the_code(n: int) -> None:
     named = set(MNEMONIC.findall(prose(readme(n))))
     if not named:
         return
-    have = mnemonics(BUILD / f"solution{n}" / "render")
+    have = mnemonics(n)
     if n > 1:
-        have |= mnemonics(BUILD / f"solution{n - 1}" / "render")
+        have |= mnemonics(n - 1)
     assert named <= have, f"labs/lab{n}/README.md points at {sorted(named - have)}, which " \
                           f"neither stage {n} nor its starter has"

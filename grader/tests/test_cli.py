@@ -12,6 +12,7 @@ import fakes
 import pytest
 from fakes import quick_args
 
+from bench import common
 from grader.__main__ import main
 from grader.config import Layout
 
@@ -95,7 +96,7 @@ def _real_lab_with_tests() -> int | None:
     for n in range(2, 7):
         if (fakes.REPO / "labs" / f"lab{n}").is_dir() and any(
                 (fakes.REPO / "tests" / f"lab{n}").glob("*.c")) and (
-                n != 6 or "avx2" in Path("/proc/cpuinfo").read_text()):
+                common.runs_here(n)):
             return n
     return None
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from grader import sandbox, static
+from grader import build, sandbox, static
 from grader.config import PACKAGE, load_rules
 from grader.sandbox import Limits
 
@@ -210,7 +210,7 @@ def test_binary_with_threads_or_syscalls_is_rejected(box: sandbox.Sandbox,
     assert any("strlen" in p for p in found.problems), found.problems
 
 
-@pytest.mark.skipif("avx2" not in Path("/proc/cpuinfo").read_text(), reason="no AVX2")
+@pytest.mark.skipif(not build.cpu_has("avx2"), reason="no AVX2")
 def test_ymm_instructions_are_counted_in_a_real_binary(box: sandbox.Sandbox,
                                                        folder: Path) -> None:
     source = ("#include <immintrin.h>\n__attribute__((noinline)) void add8(float *a, "

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench import common
 from grader import compare, imageio
 from renderkit import (BUILD, COMMITTED_SCENES, PAPER_SCENES, REPO, Renderer, json_line,
                        run_render)
@@ -43,7 +44,7 @@ def renderers() -> dict[str, Renderer]:
         pytest.skip("no solutions/lab7 here (a student handout)")
     found = {name: Renderer(name, BUILD / name / "render") for name in STAGES}
     missing = [r.name for r in found.values() if not r.path.is_file()]
-    if "solution7" in missing and "avx2" not in Path("/proc/cpuinfo").read_text():
+    if "solution7" in missing and not common.runs_here(7):
         pytest.skip("stage 7 needs a CPU with AVX2 and FMA")
     if missing:
         pytest.fail(f"not built: {missing}; run `make solutions` (or `make test`)")

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from bench import common
 from renderkit import BUILD, COMMITTED_SCENES, REPO, Renderer, json_line, run_render
 from scenes import generate
 
@@ -25,7 +26,7 @@ def renderer(name: str) -> Renderer:
     if not (REPO / "solutions" / "lab8").is_dir():
         pytest.skip("no solutions/lab8 here (a student handout)")
     path = BUILD / name / "render"
-    if not path.is_file() and "avx2" not in Path("/proc/cpuinfo").read_text():
+    if not path.is_file() and not common.runs_here(8):
         pytest.skip("stages 7 and 8 need a CPU with AVX2 and FMA")
     if not path.is_file() and name.endswith("-count"):
         # make test builds the solutions, not their counting builds: this test makes them
