@@ -60,12 +60,13 @@ FUZZ_REPLAYS := $(foreach n,$(RUN_SOLUTIONS),$(FUZZ_DIR)/scene_replay-stage$(n))
 fuzz-build: $(FUZZ_DIR)/scene_fuzz-stage$(FUZZ_STAGE) $(FUZZ_DIR)/scene_gcov-stage$(FUZZ_STAGE) \
 		$(FUZZ_REPLAYS)
 
+# NO_ASLR (mk/test.mk): the sanitizer runtimes need it on some kernels; children keep it.
 fuzz: deps fuzz-build
-	$(VENV)/bin/python fuzz/run.py --seconds $(FUZZ_S) --build $(BUILD) --stage $(FUZZ_STAGE) \
-		$(FUZZ_TARGETS)
+	$(NO_ASLR) $(VENV)/bin/python fuzz/run.py --seconds $(FUZZ_S) --build $(BUILD) \
+		--stage $(FUZZ_STAGE) $(FUZZ_TARGETS)
 
 # The replay runs with the sanitizers' reports fatal, as `make check` does.
 fuzz-replay: $(FUZZ_REPLAYS)
 	@set -e; for r in $(FUZZ_REPLAYS); do \
 	  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
-	    $$r $(FUZZ_SCENE_REGRESSIONS) $(FUZZ_SCENE_SEEDS); done
+	    $(NO_ASLR) $$r $(FUZZ_SCENE_REGRESSIONS) $(FUZZ_SCENE_SEEDS); done

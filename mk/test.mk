@@ -40,6 +40,14 @@ NOT_RUN := $(sort $(foreach n,$(SOLUTION_STAGES) $(LAB_STAGES),\
 	$(if $(call stage_runs,$(n)),,$(n))))
 SKIP_NOTE := skipped, as this CPU lacks AVX2 and FMA: stage $(NOT_RUN)
 
+# The sanitizer runtimes of gcc 12 and clang 14 cannot start where the kernel randomises
+# mappings with more than 28 bits (vm.mmap_rnd_bits = 32: AddressSanitizer:DEADLYSIGNAL,
+# ThreadSanitizer's "unexpected memory mapping"), so every sanitizer run goes without
+# address randomisation wherever setarch may turn it off.
+ARCH := $(shell uname -m)
+NO_ASLR := $(shell setarch $(ARCH) -R true 2>/dev/null && echo setarch $(ARCH) -R)
+SANITIZER_RUN := $(if $(filter 1,$(DEBUG)),$(NO_ASLR))
+
 # The second program writes its JSON report beside the first's, then appends it.
 CRITERION_JSON := $(patsubst --json=%,%,$(filter --json=%,$(CRITERION_ARGS)))
 CRITERION_ARGS_2 := $(patsubst --json=%,--json=%.part,$(CRITERION_ARGS))
@@ -57,10 +65,11 @@ define unit_rules
 unit-$(1): $(BUILD)/$(1)$(VARIANT)/test_unit \
 		$$(if $$(call lab_tests,$(3)),$(BUILD)/$(1)$(COUNT_VARIANT)/test_lab$(3))
 	@echo "unit-$(1): tests/*.c against $(2)"
-	@rc=0; $(BUILD)/$(1)$(VARIANT)/test_unit $$(CRITERION_ARGS) || rc=1; \
+	@rc=0; $(SANITIZER_RUN) $(BUILD)/$(1)$(VARIANT)/test_unit $$(CRITERION_ARGS) || rc=1; \
 	if [ -n "$$(call lab_tests,$(3))" ]; then \
 	  echo "unit-$(1): tests/lab$(3) against $(2), counting build"; \
-	  $(BUILD)/$(1)$(COUNT_VARIANT)/test_lab$(3) $$(CRITERION_ARGS_2) || rc=1; \
+	  $(SANITIZER_RUN) $(BUILD)/$(1)$(COUNT_VARIANT)/test_lab$(3) $$(CRITERION_ARGS_2) \
+	    || rc=1; \
 	  $$(if $$(CRITERION_JSON),cat $$(CRITERION_JSON).part >> $$(CRITERION_JSON) 2>/dev/null; \
 	    rm -f $$(CRITERION_JSON).part;) \
 	fi; exit $$$$rc
@@ -169,7 +178,8 @@ check: $(BAD_SCENE)
 	  $(SANITIZER_ENV) $(MAKE) --no-print-directory unit-solution$$n; done
 	@set -e; \
 	for n in $(RUN_SOLUTIONS); do \
-	  r=$(BUILD)/solution$$n$(VARIANT)/render; out=$(BUILD)/check/solution$$n; \
+	  r="$(SANITIZER_RUN) $(BUILD)/solution$$n$(VARIANT)/render"; \
+	  out=$(BUILD)/check/solution$$n; \
 	  export $(SANITIZER_ENV); \
 	  $(call expect_status,0,$$r $(CHECK_SCENE) -W 64 -H 36 -o $$out.ppm >/dev/null); \
 	  $(call expect_status,0,$$r $(CHECK_SCENE) -W 67 -H 37 --threads 3 >/dev/null); \
@@ -222,7 +232,7 @@ check-threads:
 	@set -e; export $(TSAN_ENV); \
 	for name in $(TSAN_TARGETS); do r=$(TSAN_BUILD)/$$name/render; \
 	  for scene in $(TSAN_SCENES); do for t in 2 3 8; do \
-	    $(call expect_status,0,$$r $$scene -W 67 -H 37 --threads $$t \
+	    $(call expect_status,0,$(NO_ASLR) $$r $$scene -W 67 -H 37 --threads $$t \
 	      -o $(BUILD)/check/tsan.ppm >/dev/null); done; done; \
 	  echo "check-threads: $$name: ThreadSanitizer finds no race on 2, 3 and 8" \
 	    "threads ($(TSAN_SCENES))"; done

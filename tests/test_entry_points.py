@@ -8,6 +8,7 @@ must be missing), and a Python that does not exist where the environment must be
 
 from __future__ import annotations
 
+import platform
 import re
 import shutil
 import subprocess
@@ -109,3 +110,29 @@ def test_every_stage_builds_with_clang_as_the_stress_matrix_and_fuzzing_do(
                               "--threads", "2", "-o", str(tmp_path / f"{n}.ppm")],
                              capture_output=True, text=True, timeout=60)
         assert out.returncode == 0 and '"threads": 2' in out.stdout, out.stderr
+
+
+def test_sanitizer_runs_go_without_address_randomisation_where_they_may(
+        tmp_path: Path) -> None:
+    """The sanitizer runtimes of gcc 12 and clang 14 do not start on a kernel that
+    randomises mappings with 32 bits (vm.mmap_rnd_bits): make check's unit tests and
+    renders, make check-threads and make fuzz-replay run theirs under `setarch -R`
+    wherever setarch may turn randomisation off."""
+    arch = platform.machine()
+    may = subprocess.run(["setarch", arch, "-R", "true"], capture_output=True).returncode == 0
+    prefix = f"setarch {arch} -R "
+    check = make("-n", "check", "DEBUG=1", f"BUILD={tmp_path}")
+    replay = make("-n", "fuzz-replay", f"BUILD={tmp_path}")
+    assert check.returncode == 0 and replay.returncode == 0, lines(check) + lines(replay)
+    said = "\n".join(lines(check) + lines(replay))
+    if not may:
+        assert "setarch" not in said
+        return
+    runs = [f"{prefix}{tmp_path}/solution1-debug/test_unit",  # make check's unit tests
+            f'r="{prefix}{tmp_path}/solution$n-debug/render"',  # and its renders
+            f"{prefix}$r fuzz/regressions/scene/"]  # make fuzz-replay
+    from bench import common
+    if any(common.threaded_stage(n) and common.runs_here(n) for n in common.existing_stages()):
+        runs.append(f"{prefix}$r $scene -W 67")  # make check-threads, from make check
+    missing = [run for run in runs if run not in said]
+    assert not missing, missing
