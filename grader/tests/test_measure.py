@@ -26,16 +26,23 @@ int main(void) {
 @pytest.fixture(scope="module")
 def loops(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """Two programs doing the same loop, the second ten times as many iterations: long
-    enough (about 0.2 s and 2 s) that a sandboxed run's fixed cost in wall time (namespaces,
-    the process policy's helper: some 30 ms) does not pull the ratio below 7."""
+    enough (at least about 0.25 s and 2.5 s, whatever the CPU's speed) that a sandboxed
+    run's fixed cost in wall time (namespaces, the process policy's helper: some 30 ms)
+    does not pull the ratio below 7."""
     folder = tmp_path_factory.mktemp("loops")
     folder.chmod(0o755)
-    paths = []
-    for name, count in (("fast", 100_000_000), ("slow", 1_000_000_000)):
+
+    def compile_loop(name: str, count: int) -> Path:
         (folder / f"{name}.c").write_text(LOOP % count)
         subprocess.run(["cc", "-O1", "-o", str(folder / name), str(folder / f"{name}.c")],
                        check=True)
-        paths.append(folder / name)
+        return folder / name
+
+    probe, count = compile_loop("probe", 100_000_000), 100_000_000
+    started = time.perf_counter()
+    subprocess.run([str(probe)], check=True)
+    count = int(count * max(1.0, 0.25 / (time.perf_counter() - started)))
+    paths = [compile_loop(name, n) for name, n in (("fast", count), ("slow", 10 * count))]
     return paths[0], paths[1]
 
 
