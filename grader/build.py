@@ -12,6 +12,7 @@ built by the grader into its private cache, keyed by a hash of everything that g
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
@@ -57,6 +58,7 @@ def compiler_version() -> str:
     return out.splitlines()[0] if out else "unknown"
 
 
+@functools.cache  # /proc/cpuinfo holds a block per CPU: read it once
 def cpu_field(name: str) -> str:
     """The value of the first `name` line of /proc/cpuinfo ("model name", "flags"), with its
     whitespace collapsed; "" where there is none (another OS, or no such line)."""

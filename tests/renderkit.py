@@ -67,12 +67,17 @@ def renderer_for(name: str) -> Renderer:
     return Renderer(name, path)
 
 
-def solution_render(stage: int) -> Path:
-    """build/solutionN/render: a skip where this CPU cannot run stage N (it needs AVX2),
-    otherwise a failure where it was not built (`make test` builds it)."""
+def skip_unless_runs_here(stage: int) -> None:
+    """A skip where this CPU cannot run stage N (it needs AVX2): make builds it nowhere else."""
     from bench import common
     if not common.runs_here(stage):
         pytest.skip(f"stage {stage} needs a CPU with AVX2 and FMA")
+
+
+def solution_render(stage: int) -> Path:
+    """build/solutionN/render: a skip where this CPU cannot run stage N, otherwise a
+    failure where it was not built (`make test` builds it)."""
+    skip_unless_runs_here(stage)
     return renderer_for(f"solution{stage}").path
 
 

@@ -24,10 +24,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench import common
 from grader import compare, imageio
 from renderkit import (BUILD, COMMITTED_SCENES, PAPER_SCENES, REPO, Renderer, json_line,
-                       run_render)
+                       run_render, skip_unless_runs_here)
 from scenes import generate
 
 STAGES = ("solution1", "solution6", "solution7")
@@ -44,8 +43,8 @@ def renderers() -> dict[str, Renderer]:
         pytest.skip("no solutions/lab7 here (a student handout)")
     found = {name: Renderer(name, BUILD / name / "render") for name in STAGES}
     missing = [r.name for r in found.values() if not r.path.is_file()]
-    if "solution7" in missing and not common.runs_here(7):
-        pytest.skip("stage 7 needs a CPU with AVX2 and FMA")
+    if "solution7" in missing:
+        skip_unless_runs_here(7)
     if missing:
         pytest.fail(f"not built: {missing}; run `make solutions` (or `make test`)")
     return found

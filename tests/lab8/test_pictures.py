@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from bench import common
-from renderkit import BUILD, COMMITTED_SCENES, REPO, Renderer, json_line, run_render
+from renderkit import (BUILD, COMMITTED_SCENES, REPO, Renderer, json_line, run_render,
+                       skip_unless_runs_here)
 from scenes import generate
 
 THREADS = (1, 2, 3, 7)
@@ -25,9 +25,8 @@ SIZES = ((203, 117), (17, 9), (1, 35))
 def renderer(name: str) -> Renderer:
     if not (REPO / "solutions" / "lab8").is_dir():
         pytest.skip("no solutions/lab8 here (a student handout)")
+    skip_unless_runs_here(8)  # and stage 7, which it compares with: both need AVX2
     path = BUILD / name / "render"
-    if not path.is_file() and not common.runs_here(8):
-        pytest.skip("stages 7 and 8 need a CPU with AVX2 and FMA")
     if not path.is_file() and name.endswith("-count"):
         # make test builds the solutions, not their counting builds: this test makes them
         from bench.common import Build, build
